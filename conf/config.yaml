@@ -1,0 +1,30 @@
+# Entry config of `python -m pipeline`. Groups mirror the code's roles:
+#   task/     the catalogue (one in-hand manipulation task per file; selects its object)
+#   object/   shapes, sizes and densities
+#   hand/     designed (synthesised) or a reference hand
+#   stage/    per-stage weights and solver settings
+#   profile/  budgets: full (default) or ci (small, for the regression)
+#   pipeline/ the DAG: stages, their callables, inputs and the config nodes they read
+defaults:
+  - config_schema
+  - object: sphere
+  - hand: designed
+  - stage: default
+  - profile: full
+  - pipeline: default
+  - task: vertical_flip
+  - override hydra/job_logging: stdout
+  - _self_
+
+paths:
+  outputs: outputs
+
+hydra:
+  run:
+    dir: .
+  output_subdir: null
+  job:
+    chdir: false
+  sweep:
+    dir: ${paths.outputs}/multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}

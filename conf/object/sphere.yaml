@@ -1,0 +1,4 @@
+name: sphere
+shape: sphere
+radius: 0.04
+density: 500.0

@@ -1,0 +1,4 @@
+# Small budgets for the regression over the whole catalogue (CI); physics bounds still hold.
+name: ci
+motion:
+  dt_scale: 2.0

@@ -1,0 +1,5 @@
+# Full budgets: what a researcher runs.
+name: full
+motion:
+  # multiplies the task's time step (coarser plans are cheaper for every later stage)
+  dt_scale: 1.0

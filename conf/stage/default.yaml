@@ -1,0 +1,2 @@
+# Per-stage weights and solver settings, one node per stage.
+motion: {}

@@ -1,0 +1,184 @@
+"""Hydra launcher that runs multirun jobs on Dask (``hydra/launcher=dask``).
+
+By default a LocalCluster of worker processes, one thread each, scheduler on 127.0.0.1; with
+``hydra.launcher.address=tcp://host:port`` an existing scheduler. Jobs run in parallel, a
+progress bar counts them, failed jobs are reported with their overrides, and the results come
+back in job order. Jobs that share a cached stage compute it once (the stage cache locks per
+key), so the workers must share the cache directory.
+"""
+
+import logging
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Sequence
+
+from hydra.core.config_store import ConfigStore
+from hydra.core.hydra_config import HydraConfig
+from hydra.core.singleton import Singleton
+from hydra.core.utils import JobReturn, JobStatus, filter_overrides, run_job, setup_globals
+from hydra.plugins.launcher import Launcher
+from hydra.types import HydraContext, TaskFunction
+from omegaconf import DictConfig, open_dict
+
+log = logging.getLogger(__name__)
+
+THREAD_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+
+
+@dataclass
+class DaskLauncherConf:
+    _target_: str = "hydra_plugins.dask_launcher.dask_launcher.DaskLauncher"
+    #: an existing scheduler (tcp://host:port); None starts a LocalCluster
+    address: Optional[str] = None
+    n_workers: int = 2
+    threads_per_worker: int = 1
+    #: the LocalCluster's scheduler and workers listen here
+    host: str = "127.0.0.1"
+    #: the LocalCluster's dashboard (":0" picks a free port); None turns it off
+    dashboard_address: Optional[str] = None
+    env: Dict[str, str] = field(default_factory=lambda: dict(THREAD_ENV))
+    progress: bool = True
+
+
+ConfigStore.instance().store(group="hydra/launcher", name="dask", node=DaskLauncherConf,
+                             provider="handdesign")
+
+
+def _execute_job(idx: int, overrides: Sequence[str], hydra_context: HydraContext,
+                 config: DictConfig, task_function: TaskFunction, singleton_state: Dict,
+                 cwd: str, env: Dict[str, str]) -> JobReturn:
+    """Runs on a worker: rebuild Hydra's state, compose the job's config, run it."""
+    os.environ.update(env)
+    setup_globals()
+    Singleton.set_state(singleton_state)
+    old = os.getcwd()
+    if Path(cwd).is_dir():  # relative paths in the config mean the submitting directory
+        os.chdir(cwd)
+    try:
+        sweep_config = hydra_context.config_loader.load_sweep_config(config, list(overrides))
+        with open_dict(sweep_config):
+            sweep_config.hydra.job.id = f"{sweep_config.hydra.job.name}_{idx}"
+            sweep_config.hydra.job.num = idx
+        HydraConfig.instance().set_config(sweep_config)
+        ret = run_job(hydra_context=hydra_context, task_function=task_function,
+                      config=sweep_config, job_dir_key="hydra.sweep.dir",
+                      job_subdir_key="hydra.sweep.subdir")
+        # the job's configs hold no live objects; keep what the caller reads
+        return ret
+    finally:
+        os.chdir(old)
+
+
+class DaskLauncher(Launcher):
+    def __init__(self, address: Optional[str] = None, n_workers: int = 2,
+                 threads_per_worker: int = 1, host: str = "127.0.0.1",
+                 dashboard_address: Optional[str] = None, env: Optional[Dict] = None,
+                 progress: bool = True) -> None:
+        self.address = address
+        self.n_workers = n_workers
+        self.threads_per_worker = threads_per_worker
+        self.host = host
+        self.dashboard_address = dashboard_address
+        self.env = dict(env or THREAD_ENV)
+        self.progress = progress
+        self.config: Optional[DictConfig] = None
+        self.task_function: Optional[TaskFunction] = None
+        self.hydra_context: Optional[HydraContext] = None
+
+    def setup(self, *, hydra_context: HydraContext, task_function: TaskFunction,
+              config: DictConfig) -> None:
+        self.config = config
+        self.task_function = task_function
+        self.hydra_context = hydra_context
+
+    def _client(self) -> Any:
+        from distributed import Client, LocalCluster
+
+        if self.address:
+            return Client(self.address), None
+        cluster = LocalCluster(n_workers=self.n_workers,
+                               threads_per_worker=self.threads_per_worker, processes=True,
+                               host=self.host, dashboard_address=self.dashboard_address,
+                               env=self.env)
+        return Client(cluster), cluster
+
+    def launch(self, job_overrides: Sequence[Sequence[str]],
+               initial_job_idx: int) -> Sequence[JobReturn]:
+        from distributed import as_completed
+
+        assert self.config is not None and self.hydra_context is not None
+        assert self.task_function is not None
+        setup_globals()
+        sweep_dir = Path(str(self.config.hydra.sweep.dir))
+        sweep_dir.mkdir(parents=True, exist_ok=True)
+        client, cluster = self._client()
+        where = self.address or f"LocalCluster({self.n_workers} workers on {self.host})"
+        log.info(f"Launching {len(job_overrides)} jobs on Dask: {where}")
+        state = Singleton.get_state()
+        futures = {}
+        for i, overrides in enumerate(job_overrides):
+            idx = initial_job_idx + i
+            log.info(f"\t#{idx} : {' '.join(filter_overrides(overrides))}")
+            fut = client.submit(_execute_job, idx, list(overrides), self.hydra_context,
+                                self.config, self.task_function, state, os.getcwd(),
+                                self.env, pure=False, key=f"hydra-job-{idx}-{os.getpid()}")
+            futures[fut] = i
+        results: List[Optional[JobReturn]] = [None] * len(job_overrides)
+        errors: Dict[int, str] = {}
+        try:
+            with _progress(self.progress, len(futures)) as advance:
+                for fut in as_completed(list(futures)):
+                    i = futures[fut]
+                    try:
+                        results[i] = fut.result()
+                    except Exception as exc:  # the worker itself failed (not the job)
+                        ret = JobReturn()
+                        ret.overrides = list(job_overrides[i])
+                        ret.status = JobStatus.FAILED
+                        ret.return_value = exc
+                        results[i] = ret
+                    if results[i].status == JobStatus.FAILED:
+                        errors[i] = str(results[i]._return_value)
+                    advance()
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        for i, msg in sorted(errors.items()):
+            lst = " ".join(filter_overrides(job_overrides[i]))
+            log.error(f"job #{initial_job_idx + i} failed ({lst}): {msg.splitlines()[0] if msg else ''}")
+        return [r for r in results if r is not None]
+
+
+class _progress:
+    """A rich progress bar over jobs (quiet when not on a terminal)."""
+
+    def __init__(self, enabled: bool, total: int) -> None:
+        self.enabled = enabled
+        self.total = total
+        self.done = 0
+
+    def __enter__(self) -> Any:
+        import sys
+
+        self.bar = None
+        if self.enabled and sys.stderr.isatty():
+            from rich.progress import Progress
+
+            self.bar = Progress(transient=False)
+            self.bar.start()
+            self.task = self.bar.add_task("jobs", total=self.total)
+
+        def advance() -> None:
+            self.done += 1
+            if self.bar is not None:
+                self.bar.advance(self.task)
+            else:
+                log.info(f"jobs done: {self.done}/{self.total}")
+
+        return advance
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.bar is not None:
+            self.bar.stop()

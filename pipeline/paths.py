@@ -1,0 +1,20 @@
+"""Where things are: the repository's conf directory, outputs, user files."""
+from __future__ import annotations
+
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+CONF_DIR = REPO / "conf"
+MESH_DIR = CONF_DIR / "object" / "meshes"
+
+
+def resolve_file(name: str) -> Path | None:
+    """A user file: absolute, relative to the working directory, or to conf/object/meshes."""
+    for cand in (Path(name), Path.cwd() / name, MESH_DIR / name, CONF_DIR / name):
+        if cand.is_file():
+            return cand.resolve()
+    return None
+
+
+def outputs_dir(outputs: str) -> Path:
+    return Path(outputs).expanduser().resolve()

@@ -1,0 +1,272 @@
+"""Run the DAG for one composed config: validate, key, look up or compute, record the run."""
+from __future__ import annotations
+
+import importlib
+import os
+import shutil
+import sys
+import time
+import traceback
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from omegaconf import DictConfig, OmegaConf
+
+from pipeline import digest
+from pipeline.artifacts import read_json, save_arrays, write_json
+from pipeline.cache import Cache, Entry
+from pipeline.dag import Dag, Stage, check_target
+from pipeline.errors import ConfigError, StageFailed
+from pipeline.validate import validate
+
+
+@dataclass
+class StageContext:
+    """What a stage callable gets: only the config nodes it declared, its inputs, a directory."""
+
+    name: str
+    key: str
+    cfg: DictConfig
+    inputs: dict[str, Entry]
+    out: Path
+    progress: bool = False
+    #: extra fields the stage adds to meta.json (e.g. mass, inertia of the object)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def save_arrays(self, **arrays: Any) -> None:
+        save_arrays(self.out / "artifact.npz", arrays)
+
+    def write_json(self, name: str, data: dict) -> None:
+        write_json(self.out / name, data)
+
+    def path(self, name: str) -> Path:
+        return self.out / name
+
+    def log(self, msg: str) -> None:
+        print(f"  [{self.name}] {msg}", flush=True)
+
+
+@dataclass
+class StageRecord:
+    name: str
+    state: str  # computed | cached | failed | skipped
+    key: str = ""
+    status: str = ""
+    seconds: float = 0.0
+    path: str = ""
+    reason: str = ""
+    metrics: dict = field(default_factory=dict)
+
+
+@dataclass
+class RunResult:
+    run_dir: Path
+    records: dict[str, StageRecord]
+
+    @property
+    def ok(self) -> bool:
+        return all(r.state in ("computed", "cached") for r in self.records.values())
+
+    def metrics(self) -> dict[str, dict]:
+        return {n: r.metrics for n, r in self.records.items()}
+
+
+def _select_nodes(container: dict, reads: tuple[str, ...]) -> dict:
+    """The values of the declared config nodes, as a nested dict (for the stage) and flat."""
+    out: dict = {}
+    for path in reads:
+        node: Any = container
+        for part in path.split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        cur = out
+        parts = path.split(".")
+        for part in parts[:-1]:
+            cur = cur.setdefault(part, {})
+        cur[parts[-1]] = node
+    return out
+
+
+def stage_key(stage: Stage, container: dict, upstream: dict[str, str],
+              libraries: tuple[str, ...]) -> tuple[str, dict]:
+    inputs = {
+        "stage": stage.name,
+        "code": digest.code_digest(stage.module),
+        "config": {p: _select_nodes(container, (p,)) for p in stage.reads},
+        "upstream": upstream,
+        "libraries": digest.library_majors(libraries),
+    }
+    return digest.sha256(digest.canonical_json(inputs)), inputs
+
+
+def _summary(stage: Stage, metrics: dict) -> str:
+    parts = []
+    for k in stage.summary:
+        if k in metrics:
+            v = metrics[k]
+            parts.append(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}")
+    return " ".join(parts)
+
+
+def _print_line(rec: StageRecord, stage: Stage) -> None:
+    extra = rec.reason if rec.state in ("failed", "skipped") else _summary(stage, rec.metrics)
+    print(f"{rec.name:<15} {rec.state:<9} {rec.seconds:8.2f} s  {rec.status:<13} {extra}",
+          flush=True)
+
+
+def run_validators(cfg: DictConfig, names: list[str]) -> None:
+    for i, name in enumerate(names):
+        check_target(name, f"pipeline.validators[{i}]")
+        mod, _, attr = name.rpartition(".")
+        getattr(importlib.import_module(mod), attr)(cfg)
+
+
+def prepare(cfg: DictConfig) -> tuple[dict, Dag, list[str], set[str]]:
+    """Every check that must pass before anything is computed or written."""
+    container = validate(cfg)
+    dag = Dag.from_config(container["pipeline"]["stages"])
+    selected = dag.select(container.get("stages") or (), container.get("until"))
+    force = dag.check_force(container.get("force") or ())
+    run_validators(cfg, list(container["pipeline"].get("validators") or ()))
+    return container, dag, selected, force
+
+
+def _run_dir(container: dict) -> Path:
+    label = "run"
+    task = container.get("task")
+    if isinstance(task, dict) and task.get("name"):
+        label = str(task["name"])
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return (Path(container["paths"]["outputs"]).expanduser().resolve() / "runs"
+            / f"{stamp}_{label}_{uuid.uuid4().hex[:6]}")
+
+
+def _compute(stage: Stage, fn: Callable, ctx: StageContext) -> tuple[dict, str | None]:
+    """Run the stage; returns its metrics and None, or metrics and the failure reason."""
+    try:
+        metrics = fn(ctx) or {}
+    except StageFailed as exc:
+        metrics = dict(exc.metrics)
+        metrics.setdefault("status", "failed")
+        metrics.setdefault("converged", False)
+        return metrics, exc.reason
+    except Exception as exc:  # a bug or a library error: keep the traceback for the user
+        (ctx.out / "traceback.txt").write_text(traceback.format_exc())
+        return {"status": "error", "converged": False}, f"{type(exc).__name__}: {exc}"
+    metrics = dict(metrics)
+    metrics.setdefault("status", "ok")
+    metrics.setdefault("converged", True)
+    if metrics["status"] != "ok":
+        return metrics, str(metrics.get("reason", metrics["status"]))
+    return metrics, None
+
+
+def run_pipeline(cfg: DictConfig, prepared: tuple | None = None) -> RunResult:
+    container, dag, selected, force = prepared or prepare(cfg)
+    libraries = tuple(container["cache"]["libraries"])
+    outputs = Path(container["paths"]["outputs"]).expanduser().resolve()
+    cache = Cache(Path(container["cache"]["dir"]).expanduser().resolve()
+                  if container["cache"].get("dir") else outputs / "cache")
+    run_dir = _run_dir(container)
+    run_dir.mkdir(parents=True)
+    (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(container)))
+    progress = bool(container.get("progress", True)) and sys.stdout.isatty()
+    records: dict[str, StageRecord] = {}
+    keys: dict[str, str] = {}
+    entries: dict[str, Entry] = {}
+
+    def manifest() -> None:
+        write_json(run_dir / "manifest.json", {
+            "run_dir": str(run_dir), "cache": str(cache.root), "selected": selected,
+            "ok": all(r.state in ("computed", "cached") for r in records.values()),
+            "stages": {n: {"key": r.key, "state": r.state, "status": r.status,
+                           "seconds": r.seconds, "path": r.path, "reason": r.reason}
+                       for n, r in records.items()},
+        })
+
+    for name in selected:
+        stage = dag.stages[name]
+        t0 = time.perf_counter()
+        blocked = [n for n in stage.needs if n not in entries]
+        if blocked:
+            rec = StageRecord(name, "skipped", status="skipped",
+                              reason="needs " + ", ".join(blocked))
+            records[name] = rec
+            _print_line(rec, stage)
+            manifest()
+            continue
+        key, key_inputs = stage_key(stage, container, {n: keys[n] for n in stage.needs},
+                                    libraries)
+        keys[name] = key
+        entry, note = (None, None) if name in force else cache.load(name, key)
+        if note:
+            print(note, flush=True)
+        state = "cached"
+        reason = ""
+        if entry is None:
+            with cache.lock(key):
+                if name not in force:
+                    entry, note = cache.load(name, key)  # computed meanwhile by another job
+                    if note:
+                        print(note, flush=True)
+                if entry is None:
+                    state = "computed"
+                    entry, reason = _compute_entry(stage, key, key_inputs, container,
+                                                   entries, cache, run_dir, progress)
+        seconds = time.perf_counter() - t0
+        if entry is None:
+            rec = StageRecord(name, "failed", key=key, status="failed", seconds=seconds,
+                              path=str(run_dir / "failed" / name), reason=reason)
+            try:
+                rec.metrics = read_json(run_dir / "failed" / name / "metrics.json")
+                rec.status = str(rec.metrics.get("status", "failed"))
+            except (OSError, ValueError):
+                pass
+        else:
+            entries[name] = entry
+            metrics = entry.metrics
+            rec = StageRecord(name, state, key=key, status=str(metrics.get("status", "")),
+                              seconds=seconds, path=str(entry.path), metrics=metrics)
+            link = run_dir / name
+            if not link.exists():
+                os.symlink(entry.path, link, target_is_directory=True)
+        records[name] = rec
+        _print_line(rec, stage)
+        manifest()
+    return RunResult(run_dir, records)
+
+
+def _compute_entry(stage: Stage, key: str, key_inputs: dict, container: dict,
+                   entries: dict[str, Entry], cache: Cache, run_dir: Path,
+                   progress: bool) -> tuple[Entry | None, str]:
+    fn = stage.load()
+    tmp = cache.new_tmp(stage.name, key)
+    node_cfg = OmegaConf.create(_select_nodes(container, stage.reads))
+    OmegaConf.set_readonly(node_cfg, True)
+    ctx = StageContext(stage.name, key, node_cfg, {n: entries[n] for n in stage.needs}, tmp,
+                       progress=progress)
+    t0 = time.perf_counter()
+    wall0 = time.time()
+    metrics, reason = _compute(stage, fn, ctx)
+    seconds = time.perf_counter() - t0
+    metrics.setdefault("seconds", seconds)
+    write_json(tmp / "metrics.json", metrics)
+    task = container.get("task")
+    write_json(tmp / "meta.json", {
+        **ctx.meta,
+        "stage": stage.name, "key": key, "key_inputs": key_inputs,
+        "code_files": [str(p) for p in digest.code_files(stage.module)],
+        "library_versions": digest.library_versions(tuple(container["cache"]["libraries"])),
+        "task": task.get("name") if isinstance(task, dict) else None,
+        "seconds": seconds, "created": wall0, "python": sys.version.split()[0],
+    })
+    if reason is not None:
+        dest = run_dir / "failed" / stage.name
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.move(str(tmp), str(dest))
+        return None, reason
+    return cache.commit(tmp, stage.name, key), ""
+
+
+__all__ = ["ConfigError", "RunResult", "StageContext", "prepare", "run_pipeline", "stage_key"]

@@ -1,0 +1,206 @@
+"""Structured-config schemas, registered in Hydra's ConfigStore.
+
+OmegaConf checks the types when the config is composed; the checks beyond types (ranges,
+lengths, allowed values, unit quaternions, existing files) are declared here as field metadata
+and enforced by :mod:`pipeline.validate`, so that the rule and the field stay side by side.
+
+Metadata keys: ``gt``/``ge`` (numbers), ``length`` (lists), ``min_items``, ``choices``,
+``unit_quat``, ``nonzero`` (vector), ``numbers`` (a list of numbers), ``file`` (must exist),
+``items`` (checks applied to each element of a list). Every float anywhere in the config must be finite.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
+
+SHAPES = ("sphere", "box", "cylinder", "capsule", "ellipsoid", "egg", "mesh")
+SEGMENT_TYPES = ("translate", "rotate", "circle", "hemisphere", "hold", "ee_path")
+#: fields each segment type needs (checked by pipeline.validate)
+SEGMENT_REQUIRED = {
+    "translate": ("delta",),
+    "rotate": ("axis", "angle_deg"),
+    "circle": ("normal", "radius"),
+    "hemisphere": ("normal", "radius"),
+    "hold": (),
+    "ee_path": ("points",),
+}
+#: fields each shape needs
+SHAPE_REQUIRED = {
+    "sphere": ("radius",),
+    "box": ("half_extents",),
+    "cylinder": ("radius", "half_height"),
+    "capsule": ("radius", "half_height"),
+    "ellipsoid": ("semi_axes",),
+    "egg": ("radius", "top_semi_axis"),
+    "mesh": ("mesh",),
+}
+
+
+def spec(default: Any = MISSING, **checks: Any) -> Any:
+    """A dataclass field with validation metadata."""
+    if isinstance(default, (list, dict)):
+        value = default
+        return field(default_factory=lambda: type(value)(value), metadata=checks)
+    return field(default=default, metadata=checks)
+
+
+@dataclass
+class PoseConfig:
+    pos: List[float] = spec([0.0, 0.0, 0.0], length=3)
+    #: scalar-last (x, y, z, w); give either quat or rpy_deg
+    quat: Optional[List[float]] = spec(None, length=4, unit_quat=True)
+    rpy_deg: Optional[List[float]] = spec(None, length=3)
+
+
+@dataclass
+class TableConfig:
+    #: height of the table plane (world z, m); its normal is +z
+    height: float = 0.0
+    mu: float = spec(0.5, gt=0)
+
+
+@dataclass
+class BaseConfig:
+    """Placement of the hand's palm frame (``base``) in the world, and the palm disc radius."""
+
+    pos: List[float] = spec([0.0, 0.0, 0.0], length=3)
+    rpy_deg: List[float] = spec([0.0, 0.0, 0.0], length=3)
+    radius: float = spec(0.05, gt=0)
+
+
+@dataclass
+class SegmentConfig:
+    type: str = spec(MISSING, choices=SEGMENT_TYPES)
+    duration: float = spec(1.0, gt=0)
+    #: time profile of the segment: smooth (quintic, zero velocity and acceleration at the ends)
+    profile: str = spec("smooth", choices=("smooth", "linear"))
+    #: goal on every frame of the segment (a path) rather than only at its end (a keyframe);
+    #: None takes the type's default (paths for circle, hemisphere, ee_path)
+    track: Optional[bool] = None
+    # translate
+    delta: Optional[List[float]] = spec(None, length=3)
+    # rotate
+    axis: Optional[List[float]] = spec(None, length=3, nonzero=True)
+    angle_deg: Optional[float] = None
+    #: a point on the rotation axis (world); None: the object's centre at the segment start
+    point: Optional[List[float]] = spec(None, length=3)
+    # circle / hemisphere
+    normal: Optional[List[float]] = spec(None, length=3, nonzero=True)
+    radius: Optional[float] = spec(None, gt=0)
+    turns: float = spec(1.0, gt=0)
+    #: circle: direction from the centre to the start point (projected into the plane)
+    start_dir: Optional[List[float]] = spec(None, length=3, nonzero=True)
+    #: hemisphere: azimuth swept while going down and back up
+    sweep_deg: float = 180.0
+    #: hemisphere: lowest elevation reached (90 is the pole)
+    min_elevation_deg: float = spec(30.0, ge=0)
+    # ee_path: waypoints (world) that the task's ce_point follows, after its current position
+    points: Optional[List[Any]] = spec(None, min_items=1, items={"length": 3, "numbers": True})
+
+
+@dataclass
+class TaskConfig:
+    name: str = MISSING
+    description: str = ""
+    #: time step of the plan (s)
+    dt: float = spec(0.05, gt=0)
+    gravity: bool = True
+    #: hand-object Coulomb friction
+    mu: float = spec(0.8, gt=0)
+    table: Optional[TableConfig] = None
+    start: PoseConfig = field(default_factory=PoseConfig)
+    motion: List[SegmentConfig] = spec([], min_items=1)
+    #: initial finger contacts, object frame (m); each must lie on the surface
+    contacts: List[Any] = spec([], min_items=1, items={"length": 3, "numbers": True})
+    #: object points touching the environment (table, pen tip on paper), object frame
+    environment_contacts: List[Any] = spec([], items={"length": 3, "numbers": True})
+    #: a point fixed on the object that ee_path segments steer (drawing tasks), object frame
+    ce_point: Optional[List[float]] = spec(None, length=3)
+    base: BaseConfig = field(default_factory=BaseConfig)
+
+
+@dataclass
+class ObjectConfig:
+    name: str = MISSING
+    shape: str = spec(MISSING, choices=SHAPES)
+    radius: Optional[float] = spec(None, gt=0)
+    half_extents: Optional[List[float]] = spec(None, length=3, items={"gt": 0})
+    half_height: Optional[float] = spec(None, gt=0)
+    semi_axes: Optional[List[float]] = spec(None, length=3, items={"gt": 0})
+    #: egg: semi-axis of the ellipsoidal top half (the bottom half is a hemisphere of radius)
+    top_semi_axis: Optional[float] = spec(None, gt=0)
+    #: mesh file (PLY/OBJ/STL, metres after mesh_scale), relative to the working directory
+    #: or to conf/object/meshes
+    mesh: Optional[str] = spec(None, file=True)
+    mesh_scale: float = spec(1.0, gt=0)
+    density: float = spec(500.0, gt=0)
+    #: overrides the mass from density (the inertia is scaled with it)
+    mass: Optional[float] = spec(None, gt=0)
+    #: principal moments [Ixx, Iyy, Izz] or a full 3x3 row-major list (object frame, kg m^2)
+    inertia: Optional[List[float]] = spec(None, items={"ge": 0})
+
+
+@dataclass
+class StageSpec:
+    #: callable ``run(ctx) -> metrics``; must resolve inside an allowed package
+    _target_: str = MISSING
+    needs: List[str] = field(default_factory=list)
+    #: config nodes (dotted paths) the stage reads: exactly these enter its cache key
+    reads: List[str] = field(default_factory=list)
+    #: metrics shown on the stage's line
+    summary: List[str] = field(default_factory=list)
+
+
+@dataclass
+class PipelineConfig:
+    stages: Dict[str, StageSpec] = field(default_factory=dict)
+    #: callables ``check(cfg)`` run before any computation; they raise ConfigError
+    validators: List[str] = field(default_factory=list)
+
+
+@dataclass
+class CacheConfig:
+    #: None: <paths.outputs>/cache
+    dir: Optional[str] = None
+    #: libraries whose major version enters every cache key
+    libraries: List[str] = field(
+        default_factory=lambda: ["numpy", "scipy", "cvxpy", "clarabel", "coal", "pin",
+                                 "open3d", "mcap"]
+    )
+
+
+@dataclass
+class PathsConfig:
+    outputs: str = "outputs"
+
+
+@dataclass
+class Config:
+    task: TaskConfig = MISSING
+    object: ObjectConfig = MISSING
+    hand: Dict[str, Any] = field(default_factory=dict)
+    stage: Dict[str, Any] = field(default_factory=dict)
+    profile: Dict[str, Any] = field(default_factory=dict)
+    pipeline: PipelineConfig = field(default_factory=PipelineConfig)
+    paths: PathsConfig = field(default_factory=PathsConfig)
+    cache: CacheConfig = field(default_factory=CacheConfig)
+    #: run only these stages (and what they need); empty: all
+    stages: List[str] = field(default_factory=list)
+    #: run up to and including this stage
+    until: Optional[str] = None
+    #: recompute these stages even when cached ("all" for every stage)
+    force: List[str] = field(default_factory=list)
+    seed: int = spec(0, ge=0)
+    #: show progress bars (off automatically when stdout is not a terminal)
+    progress: bool = True
+
+
+def register() -> None:
+    cs = ConfigStore.instance()
+    cs.store(name="config_schema", node=Config)
+
+
+register()

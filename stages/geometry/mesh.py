@@ -1,0 +1,97 @@
+"""Triangle-mesh objects through open3d: closest points and signed distance from a
+RaycastingScene, mass properties from the closed surface (divergence theorem)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from stages.geometry.shapes import Shape
+
+
+def mesh_mass_properties(vertices: np.ndarray, triangles: np.ndarray
+                         ) -> tuple[float, np.ndarray, np.ndarray]:
+    """Volume, centroid and unit-density second moment of a closed, outward-wound mesh.
+
+    Each triangle (a, b, c) spans a signed tetrahedron with the origin; for it
+    V = det[a b c] / 6 and  int x x^T dV = det/120 * A (I + 1 1^T) A^T  with A = [a b c].
+    Returns (volume, centroid, inertia about the centroid per unit density).
+    """
+    A = vertices[triangles]  # (F, 3 vertices, 3 coords)
+    det = np.einsum("fi,fi->f", A[:, 0], np.cross(A[:, 1], A[:, 2]))
+    vol = det.sum() / 6.0
+    centroid = (det[:, None] * A.sum(axis=1)).sum(axis=0) / (24.0 * vol)
+    J = np.ones((3, 3)) + np.eye(3)
+    C = np.einsum("f,fia,ij,fjb->ab", det, A, J, A) / 120.0  # int x x^T dV
+    C = C - vol * np.outer(centroid, centroid)
+    inertia = np.trace(C) * np.eye(3) - C
+    return float(vol), centroid, inertia
+
+
+@dataclass
+class MeshShape(Shape):
+    vertices: np.ndarray  # object frame (centroid at the origin)
+    triangles: np.ndarray
+    source: str = ""
+    kind = "mesh"
+    _scene: Any = field(default=None, repr=False)
+
+    @classmethod
+    def from_file(cls, name: str, scale: float = 1.0) -> "MeshShape":
+        import open3d as o3d
+
+        from pipeline.paths import resolve_file
+
+        path = resolve_file(name)
+        if path is None:
+            raise FileNotFoundError(name)
+        mesh = o3d.io.read_triangle_mesh(str(path))
+        v = np.asarray(mesh.vertices, dtype=float) * scale
+        f = np.asarray(mesh.triangles, dtype=np.int64)
+        if len(f) == 0:
+            raise ValueError(f"{path}: no triangles")
+        vol, c, _ = mesh_mass_properties(v, f)
+        if vol < 0:  # inward winding
+            f = f[:, ::-1]
+            vol, c, _ = mesh_mass_properties(v, f)
+        return cls(v - c, f, str(path))
+
+    @property
+    def scene(self) -> Any:
+        if self._scene is None:
+            import open3d as o3d
+
+            scene = o3d.t.geometry.RaycastingScene()
+            scene.add_triangles(o3d.core.Tensor(self.vertices.astype(np.float32)),
+                                o3d.core.Tensor(self.triangles.astype(np.uint32)))
+            self._scene = scene
+        return self._scene
+
+    def project(self, p):
+        import open3d as o3d
+
+        p = np.asarray(p, dtype=float)
+        flat = p.reshape(-1, 3).astype(np.float32)
+        q = o3d.core.Tensor(flat)
+        ans = self.scene.compute_closest_points(q)
+        closest = ans["points"].numpy().astype(float)
+        normal = ans["primitive_normals"].numpy().astype(float)
+        sd = self.scene.compute_signed_distance(q).numpy().astype(float)
+        shape = p.shape
+        return closest.reshape(shape), normal.reshape(shape), sd.reshape(shape[:-1])
+
+    def volume(self):
+        return mesh_mass_properties(self.vertices, self.triangles)[0]
+
+    def unit_inertia(self):
+        vol, _, inertia = mesh_mass_properties(self.vertices, self.triangles)
+        return inertia / vol
+
+    def bounding_radius(self):
+        return float(np.max(np.linalg.norm(self.vertices, axis=1)))
+
+    def describe(self):
+        return {"kind": self.kind, "mesh": self.source, "vertices": len(self.vertices),
+                "triangles": len(self.triangles)}
