@@ -23,7 +23,8 @@ from omegaconf import DictConfig, open_dict
 
 log = logging.getLogger(__name__)
 
-THREAD_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+from pipeline.cluster import THREAD_ENV, dask_client
+from pipeline.progress import counter
 
 
 @dataclass
@@ -92,30 +93,29 @@ class DaskLauncher(Launcher):
         self.task_function = task_function
         self.hydra_context = hydra_context
 
-    def _client(self) -> Any:
-        from distributed import Client, LocalCluster
-
-        if self.address:
-            return Client(self.address), None
-        cluster = LocalCluster(n_workers=self.n_workers,
-                               threads_per_worker=self.threads_per_worker, processes=True,
-                               host=self.host, dashboard_address=self.dashboard_address,
-                               env=self.env)
-        return Client(cluster), cluster
-
     def launch(self, job_overrides: Sequence[Sequence[str]],
                initial_job_idx: int) -> Sequence[JobReturn]:
-        from distributed import as_completed
-
         assert self.config is not None and self.hydra_context is not None
         assert self.task_function is not None
         setup_globals()
         sweep_dir = Path(str(self.config.hydra.sweep.dir))
         sweep_dir.mkdir(parents=True, exist_ok=True)
-        client, cluster = self._client()
         where = self.address or f"LocalCluster({self.n_workers} workers on {self.host})"
         log.info(f"Launching {len(job_overrides)} jobs on Dask: {where}")
         state = Singleton.get_state()
+        with dask_client(self.address, self.n_workers, self.threads_per_worker, self.host,
+                         self.dashboard_address, self.env) as client:
+            results, errors = self._run(client, job_overrides, initial_job_idx, state)
+        for i, msg in sorted(errors.items()):
+            lst = " ".join(filter_overrides(job_overrides[i]))
+            first = msg.splitlines()[0] if msg else ""
+            log.error(f"job #{initial_job_idx + i} failed ({lst}): {first}")
+        return results
+
+    def _run(self, client: Any, job_overrides: Sequence[Sequence[str]], initial_job_idx: int,
+             state: Dict) -> Any:
+        from distributed import as_completed
+
         futures = {}
         for i, overrides in enumerate(job_overrides):
             idx = initial_job_idx + i
@@ -126,59 +126,18 @@ class DaskLauncher(Launcher):
             futures[fut] = i
         results: List[Optional[JobReturn]] = [None] * len(job_overrides)
         errors: Dict[int, str] = {}
-        try:
-            with _progress(self.progress, len(futures)) as advance:
-                for fut in as_completed(list(futures)):
-                    i = futures[fut]
-                    try:
-                        results[i] = fut.result()
-                    except Exception as exc:  # the worker itself failed (not the job)
-                        ret = JobReturn()
-                        ret.overrides = list(job_overrides[i])
-                        ret.status = JobStatus.FAILED
-                        ret.return_value = exc
-                        results[i] = ret
-                    if results[i].status == JobStatus.FAILED:
-                        errors[i] = str(results[i]._return_value)
-                    advance()
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-        for i, msg in sorted(errors.items()):
-            lst = " ".join(filter_overrides(job_overrides[i]))
-            log.error(f"job #{initial_job_idx + i} failed ({lst}): {msg.splitlines()[0] if msg else ''}")
-        return [r for r in results if r is not None]
-
-
-class _progress:
-    """A rich progress bar over jobs (quiet when not on a terminal)."""
-
-    def __init__(self, enabled: bool, total: int) -> None:
-        self.enabled = enabled
-        self.total = total
-        self.done = 0
-
-    def __enter__(self) -> Any:
-        import sys
-
-        self.bar = None
-        if self.enabled and sys.stderr.isatty():
-            from rich.progress import Progress
-
-            self.bar = Progress(transient=False)
-            self.bar.start()
-            self.task = self.bar.add_task("jobs", total=self.total)
-
-        def advance() -> None:
-            self.done += 1
-            if self.bar is not None:
-                self.bar.advance(self.task)
-            else:
-                log.info(f"jobs done: {self.done}/{self.total}")
-
-        return advance
-
-    def __exit__(self, *exc: Any) -> None:
-        if self.bar is not None:
-            self.bar.stop()
+        with counter("jobs", len(futures), self.progress, log.info) as advance:
+            for fut in as_completed(list(futures)):
+                i = futures[fut]
+                try:
+                    ret = fut.result()
+                except Exception as exc:  # the worker itself failed, not the job
+                    ret = JobReturn()
+                    ret.overrides = list(job_overrides[i])
+                    ret.status = JobStatus.FAILED
+                    ret.return_value = exc
+                results[i] = ret
+                if ret.status == JobStatus.FAILED:
+                    errors[i] = str(ret._return_value)
+                advance(f"#{initial_job_idx + i} {ret.status.name.lower()}")
+        return [r for r in results if r is not None], errors

@@ -198,35 +198,35 @@ class Capsule(Shape):
         return {"kind": self.kind, "radius": self.radius, "half_height": self.half_height}
 
 
-def _ellipsoid_project(p: np.ndarray, e: np.ndarray, iters: int = 80):
+def _ellipsoid_project(p: np.ndarray, e: np.ndarray, iters: int = 100):
     """Closest point on the ellipsoid sum (x_i/e_i)^2 = 1 (axis-aligned, centred).
 
     The closest point is x_i = e_i^2 y_i / (t + e_i^2) with t the root of
-    F(t) = sum (e_i y_i / (t + e_i^2))^2 - 1 on t > -min(e)^2 (F decreasing there): safeguarded
-    Newton, vectorised. A zero coordinate along the shortest axis is nudged so F keeps its
-    pole there (the interior medial case then converges to the right branch).
+    F(t) = sum (e_i y_i / (t + e_i^2))^2 - 1 on t > -min(e)^2, where F decreases. The root is
+    sought in s = t + min(e)^2 > 0 so that the shortest axis' denominator is s itself, exact
+    even when s is tiny (interior points near the medial disc); safeguarded Newton, vectorised.
+    A zero coordinate along the shortest axis is nudged so that F keeps its pole at s = 0.
     """
     p = np.asarray(p, dtype=float)
     e = np.asarray(e, dtype=float)
-    y = np.abs(p)
     scale = float(np.max(e))
-    y = np.maximum(y, 1e-12 * scale)
+    y = np.maximum(np.abs(p), 1e-12 * scale)
     e2 = e * e
-    lo = np.full(p.shape[:-1], -np.min(e2))
-    hi = np.maximum(np.linalg.norm(y * e, axis=-1), 0.0) + 0.0
-    hi = np.maximum(hi, scale * 1e-9)
-    t = np.where(np.sum((y / e) ** 2, -1) > 1, 0.5 * hi, 0.5 * (lo + 0.0))
+    shift = e2 - np.min(e2)  # denominators are s + shift
+    lo = np.zeros(p.shape[:-1])
+    hi = np.linalg.norm(y * e, axis=-1) + np.min(e2)
+    s = 0.5 * hi
     for _ in range(iters):
-        den = t[..., None] + e2
+        den = s[..., None] + shift
         ratio = e * y / den
         F = np.sum(ratio**2, -1) - 1.0
         dF = -2.0 * np.sum(ratio**2 / den, -1)
-        lo = np.where(F > 0, t, lo)
-        hi = np.where(F <= 0, t, hi)
-        tn = t - F / dF
-        bad = ~((tn > lo) & (tn < hi))
-        t = np.where(bad, 0.5 * (lo + hi), tn)
-    x = e2 * y / (t[..., None] + e2)
+        lo = np.where(F > 0, s, lo)
+        hi = np.where(F <= 0, s, hi)
+        sn = s - F / dF
+        bad = ~((sn > lo) & (sn < hi))
+        s = np.where(bad, 0.5 * (lo + hi), sn)
+    x = e2 * y / (s[..., None] + shift)
     x = np.sign(np.where(p == 0, 1.0, p)) * x
     n, _ = _unit(x / e2, np.array([0.0, 0.0, 1.0]))
     inside = np.sum((p / e) ** 2, -1) < 1.0

@@ -59,6 +59,8 @@ def _plot(out, path, title: str) -> None:
     ax.scatter(*path.pos[g].T, s=8, color="tab:red", label="goals")
     if path.ce_mask.any():
         ax.plot(*path.ce_target[path.ce_mask].T, "-", color="tab:green", label="ce target")
+    span = np.ptp(np.vstack([path.pos, path.ce_target]), axis=0)
+    ax.set_box_aspect(np.maximum(span, 0.05 * max(span.max(), 1e-3)))
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")

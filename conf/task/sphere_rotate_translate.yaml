@@ -1,0 +1,17 @@
+# @package _global_
+# 000 "Sphere Rotation + translation": motion chaining, a rotation then a translation.
+defaults:
+  - override /object: sphere
+
+task:
+  name: sphere_rotate_translate
+  description: rotate a sphere 90 degrees about z, then translate it 40 mm along x
+  start: {pos: [0.0, 0.0, 0.12], rpy_deg: [0.0, 0.0, 0.0]}
+  motion:
+    - {type: rotate, axis: [0.0, 0.0, 1.0], angle_deg: 90.0, duration: 2.0}
+    - {type: translate, delta: [0.04, 0.0, 0.0], duration: 1.5}
+    - {type: hold, duration: 0.25}
+  contacts:
+    - [0.0, 0.034641, -0.02]
+    - [-0.03, -0.0173205, -0.02]
+    - [0.03, -0.0173205, -0.02]

@@ -1,0 +1,209 @@
+"""Regression over the task catalogue: ``python -m pipeline.regress [tasks=[a,b]] [update=true]``.
+
+Every task (or the listed ones) runs through the DAG under ``profile=ci``, in parallel on Dask
+(``workers=N`` local processes, or ``address=tcp://...``); each task's metrics are compared
+with ``tests/baselines/<task>.json`` and a table is printed. Exit code 1 on any regression
+(a metric out of tolerance, a missing metric, a failed stage, a missing baseline); 0 otherwise.
+``update=true`` rewrites the baselines from this run, keeping their tolerances. Any other
+``key=value`` is passed to every task as a Hydra override (e.g. ``paths.outputs=/tmp/x``).
+
+A baseline file::
+
+    {"task": ..., "profile": "ci",
+     "metrics": {"motion.frames": 33, ...},
+     "tolerances": {"default": {"rel": 0.01, "abs": 1e-06}, "floating.cost": {"rel": 0.1}},
+     "ignore": ["*.seconds"]}
+"""
+from __future__ import annotations
+
+import fnmatch
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+from pipeline.paths import CONF_DIR, REPO
+
+BASELINES = REPO / "tests" / "baselines"
+DEFAULT_TOL = {"rel": 0.01, "abs": 1e-6}
+DEFAULT_IGNORE = ["*.seconds"]
+
+
+def catalogue() -> list[str]:
+    return sorted(p.stem for p in (CONF_DIR / "task").glob("*.yaml"))
+
+
+def run_task(task: str, overrides: Sequence[str]) -> dict[str, Any]:
+    """Runs on a worker: compose the task under profile=ci and run the DAG."""
+    import contextlib
+    import io
+
+    from pipeline.app import compose_config, explain
+    from pipeline.runner import prepare, run_pipeline
+
+    buf = io.StringIO()
+    t0 = time.perf_counter()
+    try:
+        with contextlib.redirect_stdout(buf):
+            cfg = compose_config([f"task={task}", "profile=ci", "progress=false", *overrides])
+            result = run_pipeline(cfg, prepare(cfg))
+    except Exception as exc:
+        return {"task": task, "ok": False, "error": explain(exc), "metrics": {},
+                "records": {}, "seconds": time.perf_counter() - t0, "log": buf.getvalue()}
+    flat: dict[str, Any] = {}
+    for stage, metrics in result.metrics().items():
+        for k, v in metrics.items():
+            if isinstance(v, (bool, int, float, str)):
+                flat[f"{stage}.{k}"] = v
+    records = {n: {"state": r.state, "status": r.status, "reason": r.reason}
+               for n, r in result.records.items()}
+    return {"task": task, "ok": result.ok, "error": "", "metrics": flat, "records": records,
+            "seconds": time.perf_counter() - t0, "log": buf.getvalue(),
+            "run_dir": str(result.run_dir)}
+
+
+def _tol(baseline: dict, key: str) -> dict:
+    tols = baseline.get("tolerances", {})
+    out = dict(DEFAULT_TOL)
+    out.update(tols.get("default", {}))
+    for pattern, t in tols.items():
+        if pattern != "default" and fnmatch.fnmatch(key, pattern):
+            out.update(t)
+    return out
+
+
+def compare(result: dict, baseline: dict | None) -> list[str]:
+    """What regressed: one text per problem (empty when the run matches its baseline)."""
+    problems = []
+    if not result["ok"]:
+        if result["error"]:
+            problems.append(result["error"])
+        for n, r in result["records"].items():
+            if r["state"] not in ("computed", "cached"):
+                problems.append(f"{n}: {r['state']} ({r['reason']})")
+        return problems or ["run failed"]
+    if baseline is None:
+        return ["no baseline (run with update=true)"]
+    ignore = baseline.get("ignore", DEFAULT_IGNORE)
+    got = result["metrics"]
+    for key, want in sorted(baseline["metrics"].items()):
+        if any(fnmatch.fnmatch(key, pat) for pat in ignore):
+            continue
+        if key not in got:
+            problems.append(f"{key}: missing (baseline {want!r})")
+            continue
+        have = got[key]
+        if isinstance(want, bool) or isinstance(have, bool) or isinstance(want, str):
+            if have != want:
+                problems.append(f"{key}: {have!r} != baseline {want!r}")
+            continue
+        tol = _tol(baseline, key)
+        a, b = float(have), float(want)
+        if math.isnan(a) or math.isnan(b):
+            if not (math.isnan(a) and math.isnan(b)):
+                problems.append(f"{key}: {a} vs baseline {b}")
+            continue
+        if abs(a - b) > tol["abs"] + tol["rel"] * abs(b):
+            problems.append(f"{key}: {a:.6g} vs baseline {b:.6g} "
+                            f"(tolerance abs {tol['abs']:g} + rel {tol['rel']:g})")
+    return problems
+
+
+def write_baseline(result: dict, path: Path) -> None:
+    old = json.loads(path.read_text()) if path.is_file() else {}
+    data = {
+        "task": result["task"], "profile": "ci",
+        "metrics": {k: v for k, v in sorted(result["metrics"].items())
+                    if not any(fnmatch.fnmatch(k, p)
+                               for p in old.get("ignore", DEFAULT_IGNORE))},
+        "tolerances": old.get("tolerances", {"default": dict(DEFAULT_TOL)}),
+        "ignore": old.get("ignore", list(DEFAULT_IGNORE)),
+    }
+    path.write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
+
+
+def parse_args(argv: Sequence[str]) -> tuple[dict[str, Any], list[str]]:
+    opts: dict[str, Any] = {"tasks": None, "update": False, "workers": 2, "address": None,
+                            "baselines": str(BASELINES)}
+    rest = []
+    for a in argv:
+        key, sep, val = a.partition("=")
+        if not sep:
+            raise SystemExit(f"regress: expected key=value, got {a!r}")
+        if key == "tasks":
+            names = [t.strip() for t in val.strip("[]").split(",") if t.strip()]
+            opts["tasks"] = names
+        elif key == "update":
+            opts["update"] = val.lower() in ("1", "true", "yes")
+        elif key == "workers":
+            opts["workers"] = int(val)
+        elif key in ("address", "baselines"):
+            opts[key] = val
+        else:
+            rest.append(a)
+    return opts, rest
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    opts, overrides = parse_args(sys.argv[1:] if argv is None else argv)
+    known = catalogue()
+    tasks = opts["tasks"] or known
+    unknown = [t for t in tasks if t not in known]
+    if unknown:
+        print(f"config error: tasks: allowed: {', '.join(known)} (got {unknown!r})",
+              file=sys.stderr)
+        return 2
+    from rich.console import Console
+    from rich.table import Table
+
+    from pipeline.cluster import dask_client
+    from pipeline.progress import counter
+
+    console = Console(stderr=False)
+    t0 = time.perf_counter()
+    results: dict[str, dict] = {}
+    with dask_client(opts["address"], opts["workers"]) as client:
+        futures = {client.submit(run_task, t, overrides, pure=False, key=f"regress-{t}"): t
+                   for t in tasks}
+        from distributed import as_completed
+
+        with counter("tasks", len(futures), log=lambda m: print(m, flush=True)) as advance:
+            for fut in as_completed(list(futures)):
+                t = futures[fut]
+                try:
+                    results[t] = fut.result()
+                except Exception as exc:  # the worker died
+                    results[t] = {"task": t, "ok": False, "error": f"worker: {exc}",
+                                  "metrics": {}, "records": {}, "seconds": 0.0, "log": ""}
+                advance(t)
+    base_dir = Path(opts["baselines"])
+    table = Table("task", "stages", "metrics", "seconds", "result", title="regression")
+    failed = 0
+    details = []
+    for t in tasks:
+        r = results[t]
+        path = base_dir / f"{t}.json"
+        if opts["update"] and r["ok"]:
+            base_dir.mkdir(parents=True, exist_ok=True)
+            write_baseline(r, path)
+        baseline = json.loads(path.read_text()) if path.is_file() else None
+        problems = compare(r, baseline)
+        stages = " ".join(f"{n}:{v['state']}" for n, v in r["records"].items())
+        table.add_row(t, stages, str(len(r["metrics"])), f"{r['seconds']:.1f}",
+                      "[green]ok[/]" if not problems else f"[red]{len(problems)} regressed[/]")
+        if problems:
+            failed += 1
+            details.extend(f"{t}: {p}" for p in problems)
+    console.print(table)
+    for d in details:
+        print(d)
+    print(f"{len(tasks) - failed} passed, {failed} failed "
+          f"in {time.perf_counter() - t0:.1f} s" + (" (baselines updated)" if opts["update"]
+                                                   else ""))
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,51 @@
+"""Shared helpers: run the pipeline CLI in a subprocess against a temporary outputs dir."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+TEST_CONF = REPO / "tests" / "conf"
+
+
+def env_with(**extra: str) -> dict[str, str]:
+    env = dict(os.environ)
+    env["PIPELINE_STAGE_PACKAGES"] = "tests.fixture_stages"
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    env.update(extra)
+    return env
+
+
+def pipeline_args(outputs: Path, *args: str, fixture: bool = True,
+                  flags: tuple[str, ...] = ()) -> list[str]:
+    """The CLI call; Hydra's flags (``-m``, ``--cfg job``) must precede the overrides."""
+    base = [sys.executable, "-m", "pipeline", *flags, f"paths.outputs={outputs}"]
+    if fixture:
+        base += [f"hydra.searchpath=[file://{TEST_CONF}]", "pipeline=fixture"]
+    return base + list(args)
+
+
+def run_pipeline_cli(outputs: Path, *args: str, fixture: bool = True, env: dict | None = None,
+                     timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run(pipeline_args(outputs, *args, fixture=fixture), cwd=REPO,
+                          env=env or env_with(), capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def stage_states(stdout: str) -> dict[str, str]:
+    """{stage: computed|cached|failed|skipped} from the per-stage lines."""
+    out = {}
+    for line in stdout.splitlines():
+        parts = line.split()
+        if len(parts) >= 2 and parts[1] in ("computed", "cached", "failed", "skipped"):
+            out[parts[0]] = parts[1]
+    return out
+
+
+@pytest.fixture
+def outputs(tmp_path: Path) -> Path:
+    return tmp_path / "outputs"

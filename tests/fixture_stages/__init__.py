@@ -1,0 +1,54 @@
+"""Test-only stages for the engine tests (never part of the product).
+
+a -> b -> c, each reading one value under ``stage.``; every computation appends a line to the
+file named by FIXTURE_LOG, so tests count computations across processes. FIXTURE_SLEEP=<stage>
+makes that stage write half an artifact, touch FIXTURE_MARK and sleep (to be killed);
+FIXTURE_DELAY=<stage> makes it take two seconds (to overlap two processes).
+"""
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pipeline.errors import StageFailed
+
+
+def _note(name: str) -> None:
+    log = os.environ.get("FIXTURE_LOG")
+    if log:
+        with open(log, "a") as fh:
+            fh.write(f"computed {name} pid={os.getpid()}\n")
+
+
+def _stage(name: str, ctx: Any) -> dict:
+    _note(name)
+    value = float(ctx.cfg.stage[name])
+    upstream = sum(float(e.arrays()["value"]) for e in ctx.inputs.values())
+    if os.environ.get("FIXTURE_DELAY") == name:
+        time.sleep(2.0)
+    if os.environ.get("FIXTURE_SLEEP") == name:
+        with open(ctx.path("artifact.npz"), "wb") as fh:
+            fh.write(b"PK\x03\x04 half an archive")
+        Path(os.environ["FIXTURE_MARK"]).write_text("writing")
+        time.sleep(120)
+    if ctx.cfg.stage.get("fail") == name:
+        raise StageFailed(f"{name} did not converge", {"cost": 1.0})
+    ctx.save_arrays(value=np.array(value + upstream))
+    (ctx.path(f"{name}.txt")).write_text(f"{name} = {value + upstream}\n")
+    return {"value": value + upstream}
+
+
+def stage_a(ctx: Any) -> dict:
+    return _stage("a", ctx)
+
+
+def stage_b(ctx: Any) -> dict:
+    return _stage("b", ctx)
+
+
+def stage_c(ctx: Any) -> dict:
+    return _stage("c", ctx)

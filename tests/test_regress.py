@@ -1,0 +1,35 @@
+"""The regression over the whole catalogue under profile=ci, and its comparison logic."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from pipeline.regress import compare
+from tests.conftest import REPO
+
+
+def test_compare_flags_out_of_tolerance_missing_and_flipped_metrics():
+    baseline = {"metrics": {"s.x": 1.0, "s.ok": True, "s.n": 10, "s.seconds": 3.0},
+                "tolerances": {"default": {"rel": 0.01, "abs": 0.0}, "s.n": {"abs": 1}},
+                "ignore": ["*.seconds"]}
+    ok = {"ok": True, "metrics": {"s.x": 1.005, "s.ok": True, "s.n": 11, "s.seconds": 9.0}}
+    assert compare(ok, baseline) == []
+    bad = {"ok": True, "metrics": {"s.x": 1.02, "s.ok": False}}
+    problems = compare(bad, baseline)
+    assert len(problems) == 3  # x out of tolerance, ok flipped, n missing
+    failed = {"ok": False, "error": "", "metrics": {},
+              "records": {"s": {"state": "failed", "reason": "did not converge"}}}
+    assert compare(failed, baseline) == ["s: failed (did not converge)"]
+    assert compare(ok, None) == ["no baseline (run with update=true)"]
+
+
+@pytest.mark.slow
+def test_catalogue_regression_passes(tmp_path):
+    res = subprocess.run([sys.executable, "-m", "pipeline.regress",
+                          f"paths.outputs={tmp_path / 'outputs'}"], cwd=REPO,
+                         capture_output=True, text=True, timeout=1200)
+    print(res.stdout[-5000:])
+    assert res.returncode == 0, res.stdout[-5000:] + res.stderr[-3000:]
+    assert " 0 failed" in res.stdout

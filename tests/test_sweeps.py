@@ -1,0 +1,86 @@
+"""Multirun sweeps on Dask through the hydra launcher plugin (hydra/launcher=dask)."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import REPO, env_with, pipeline_args
+
+pytestmark = pytest.mark.slow
+
+
+def _computed(log: Path) -> list[str]:
+    return [ln.split()[1] for ln in log.read_text().splitlines()]
+
+
+def _sweep(outputs: Path, env: dict, *extra: str) -> subprocess.CompletedProcess:
+    args = pipeline_args(outputs, "hydra/launcher=dask", "stage.b=1.0,2.0,3.0,4.0", *extra,
+                         flags=("-m",))
+    return subprocess.run(args, cwd=REPO, env=env, capture_output=True, text=True,
+                          timeout=600)
+
+
+def _check(outputs: Path, log: Path, res: subprocess.CompletedProcess) -> None:
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    done = _computed(log)
+    assert done.count("a") == 1  # shared upstream computed once
+    assert done.count("b") == 4 and done.count("c") == 4
+    runs = sorted((outputs / "runs").iterdir())
+    assert len(runs) == 4
+    values = sorted(json.loads((r / "manifest.json").read_text())["ok"] for r in runs)
+    assert values == [True] * 4
+
+
+def test_local_cluster_sweep(tmp_path):
+    outputs, log = tmp_path / "out", tmp_path / "log"
+    res = _sweep(outputs, env_with(FIXTURE_LOG=str(log), FIXTURE_DELAY="a"),
+                 "hydra.launcher.n_workers=2")
+    _check(outputs, log, res)
+    # the workers ran in two processes
+    pids = {ln.split("pid=")[1] for ln in log.read_text().splitlines()}
+    assert len(pids) == 2
+
+
+def test_sweep_on_an_existing_scheduler(tmp_path):
+    outputs, log = tmp_path / "out", tmp_path / "log"
+    env = env_with(FIXTURE_LOG=str(log), OMP_NUM_THREADS="1")
+    sched_file = tmp_path / "scheduler.json"
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    sched = subprocess.Popen(dask + ["--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                                     "--scheduler-file", str(sched_file)],
+                             cwd=REPO, env=env, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL, start_new_session=True)
+    worker = None
+    try:
+        deadline = time.time() + 60
+        while not sched_file.exists():
+            assert time.time() < deadline, "scheduler did not start"
+            time.sleep(0.1)
+        address = json.loads(sched_file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker",
+                                   address, "--nthreads", "1", "--nworkers", "2",
+                                   "--no-dashboard", "--host", "127.0.0.1"],
+                                  cwd=REPO, env=env, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL, start_new_session=True)
+        from distributed import Client
+
+        with Client(address, timeout=60) as client:
+            client.wait_for_workers(2, timeout=60)
+        res = _sweep(outputs, env, f"hydra.launcher.address={address}")
+        _check(outputs, log, res)
+    finally:
+        for p in (worker, sched):
+            if p is not None and p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+                try:
+                    p.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    os.killpg(p.pid, signal.SIGKILL)
