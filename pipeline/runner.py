@@ -137,7 +137,8 @@ def _run_dir(container: dict) -> Path:
     task = container.get("task")
     if isinstance(task, dict) and task.get("name"):
         label = str(task["name"])
-    stamp = time.strftime("%Y%m%d-%H%M%S")
+    now = time.time()
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(now)) + f".{int(now * 1e3) % 1000:03d}"
     return (Path(container["paths"]["outputs"]).expanduser().resolve() / "runs"
             / f"{stamp}_{label}_{uuid.uuid4().hex[:6]}")
 

@@ -33,13 +33,13 @@ def test_rerun_is_all_cached(outputs, tmp_path):
     assert stage_states(second.stdout) == {"a": "cached", "b": "cached", "c": "cached"}
     assert computed(log) == ["a", "b", "c"]
     # the run directory records both, with links to the entries
-    runs = sorted((outputs / "runs").iterdir())
-    assert len(runs) == 2
-    manifest = json.loads((runs[-1] / "manifest.json").read_text())
+    assert len(list((outputs / "runs").iterdir())) == 2
+    run = Path(second.stdout.split("run directory: ")[1].split()[0])
+    manifest = json.loads((run / "manifest.json").read_text())
     assert {n: s["state"] for n, s in manifest["stages"].items()} == {
         "a": "cached", "b": "cached", "c": "cached"}
-    assert (runs[-1] / "b").resolve() == Path(manifest["stages"]["b"]["path"]).resolve()
-    assert (runs[-1] / "config.yaml").is_file()
+    assert (run / "b").resolve() == Path(manifest["stages"]["b"]["path"]).resolve()
+    assert (run / "config.yaml").is_file()
 
 
 def test_changing_a_node_recomputes_that_stage_and_downstream_only(outputs, tmp_path):
