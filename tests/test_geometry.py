@@ -256,3 +256,41 @@ def test_shipped_sphere_mesh_agrees_with_the_analytic_sphere():
     assert m_mesh == pytest.approx(m_sph, rel=3 * resolution / 0.04)
     assert np.allclose(I_mesh, I_sph, rtol=5 * resolution / 0.04)
     assert np.linalg.norm(mesh.vertices.mean(axis=0)) < 1e-6
+
+
+@pytest.mark.parametrize("shape,scale", [
+    (Sphere(0.04), 0.05), (Box(np.array([0.03, 0.02, 0.01])), 0.04),
+    (Cylinder(0.02, 0.03), 0.04), (Capsule(0.01, 0.03), 0.04),
+    (Ellipsoid(np.array([0.04, 0.03, 0.02])), 0.05), (Egg(0.025, 0.04), 0.05)],
+    ids=lambda s: getattr(s, "kind", ""))
+def test_normal_jacobian_matches_finite_differences(shape, scale):
+    """dn/dp (the Hessian of the signed distance), away from region boundaries."""
+    p = rng.normal(size=(60, 3)) * scale
+    n, J = shape.normal_jacobian(p)
+    assert np.allclose(n, shape.project(p)[1])
+    h = 1e-7
+    fd = np.stack([(shape.project(p + h * e)[1] - shape.project(p - h * e)[1]) / (2 * h)
+                   for e in np.eye(3)], axis=-1)
+    err = np.abs(fd - J).max(axis=(1, 2)) / np.maximum(np.abs(fd).max(axis=(1, 2)), 1.0)
+    # a point whose 2h-neighbourhood crosses a region boundary has a jump, not a derivative
+    smooth = np.abs(fd).max(axis=(1, 2)) < 1e5
+    assert smooth.mean() > 0.9
+    assert err[smooth].max() < 1e-5
+    # the gradient of the signed distance is the normal
+    gd = np.stack([(shape.signed_distance(p + h * e) - shape.signed_distance(p - h * e)) / (2 * h)
+                   for e in np.eye(3)], axis=-1)
+    assert np.allclose(gd[smooth], n[smooth], atol=1e-5)
+
+
+def test_left_jacobian_and_its_inverse():
+    phi = np.vstack([rng.normal(size=(20, 3)), [[1e-6, 0, 0], [0, 0, 3.0]]])
+    J = so3.left_jacobian(phi)
+    assert np.allclose(J @ so3.left_jacobian_inv(phi), np.eye(3), atol=1e-9)
+    h = 1e-7
+    for k in range(len(phi)):
+        for i in range(3):
+            d = np.zeros(3)
+            d[i] = h
+            # exp(phi + d) exp(phi)^-1 = exp(J_l d)
+            lhs = so3.log(so3.mul(so3.exp(phi[k] + d), so3.conj(so3.exp(phi[k])))) / h
+            assert np.allclose(lhs, J[k][:, i], atol=1e-6)

@@ -30,6 +30,11 @@ class Shape:
     def signed_distance(self, p: np.ndarray) -> np.ndarray:
         return self.project(p)[2]
 
+    def normal_jacobian(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The outward normal n(p) of :meth:`project` (the gradient of the signed distance)
+        and its derivative dn/dp (..., 3, 3), the Hessian of the signed distance."""
+        raise NotImplementedError  # abstract
+
     def volume(self) -> float:
         raise NotImplementedError  # abstract
 
@@ -58,6 +63,11 @@ class Sphere(Shape):
         p = np.asarray(p, dtype=float)
         n, d = _unit(p, np.array([0.0, 0.0, 1.0]))
         return self.radius * n, n, d - self.radius
+
+    def normal_jacobian(self, p):
+        p = np.asarray(p, dtype=float)
+        n, d = _unit(p, np.array([0.0, 0.0, 1.0]))
+        return n, _tangent(n) / np.maximum(d, _TINY)[..., None, None]
 
     def volume(self):
         return 4.0 / 3.0 * np.pi * self.radius**3
@@ -99,6 +109,16 @@ class Box(Shape):
         o = outside[..., None]
         return (np.where(o, q, c_in), np.where(o, n_out, n_in),
                 np.where(outside, d_out, d_in))
+
+    def normal_jacobian(self, p):
+        p = np.asarray(p, dtype=float)
+        h = self.half_extents
+        _, n, _ = self.project(p)
+        outside = np.any(np.abs(p) > h, axis=-1)
+        free = (np.abs(p) > h).astype(float)  # the clamped coordinates move the witness
+        dist = np.linalg.norm(p - np.clip(p, -h, h), axis=-1)
+        J = _tangent(n) * free[..., None, :] / np.maximum(dist, _TINY)[..., None, None]
+        return n, np.where(outside[..., None, None], J, 0.0)  # inside: a flat face
 
     def volume(self):
         return float(np.prod(2 * self.half_extents))
@@ -149,6 +169,25 @@ class Cylinder(Shape):
         return (np.where(o, c_out, c_in), np.where(o, n_out, n_in),
                 np.where(outside, d_out, d_in))
 
+    def normal_jacobian(self, p):
+        p = np.asarray(p, dtype=float)
+        r, h = self.radius, self.half_height
+        x, n, _ = self.project(p)
+        radial, rho = _unit(np.concatenate([p[..., :2], np.zeros(p.shape[:-1] + (1,))], -1),
+                            np.array([1.0, 0.0, 0.0]))
+        z = p[..., 2]
+        Pxy = np.diag([1.0, 1.0, 0.0])
+        d_radial = (Pxy - radial[..., :, None] * radial[..., None, :]) / np.maximum(
+            rho, _TINY)[..., None, None]
+        side_out = (rho > r) & (np.abs(z) <= h)
+        rim = (rho > r) & (np.abs(z) > h)
+        side_in = ~(rho > r) & ~(np.abs(z) > h) & ((r - rho) <= (h - np.abs(z)))
+        v = p - x
+        dv = np.eye(3) - r * d_radial
+        J_rim = _tangent(n) @ dv / np.maximum(np.linalg.norm(v, axis=-1), _TINY)[..., None, None]
+        J = np.where((side_out | side_in)[..., None, None], d_radial, 0.0)
+        return n, np.where(rim[..., None, None], J_rim, J)
+
     def volume(self):
         return np.pi * self.radius**2 * 2 * self.half_height
 
@@ -178,6 +217,15 @@ class Capsule(Shape):
         n, d = _unit(p - c, np.array([1.0, 0.0, 0.0]))
         return c + self.radius * n, n, d - self.radius
 
+    def normal_jacobian(self, p):
+        p = np.asarray(p, dtype=float)
+        c = np.zeros(p.shape)
+        c[..., 2] = np.clip(p[..., 2], -self.half_height, self.half_height)
+        n, d = _unit(p - c, np.array([1.0, 0.0, 0.0]))
+        along = (np.abs(p[..., 2]) < self.half_height).astype(float)
+        dv = np.eye(3) - along[..., None, None] * np.diag([0.0, 0.0, 1.0])
+        return n, _tangent(n) @ dv / np.maximum(d, _TINY)[..., None, None]
+
     def volume(self):
         r, h = self.radius, self.half_height
         return np.pi * r**2 * 2 * h + 4.0 / 3.0 * np.pi * r**3
@@ -198,7 +246,12 @@ class Capsule(Shape):
         return {"kind": self.kind, "radius": self.radius, "half_height": self.half_height}
 
 
-def _ellipsoid_project(p: np.ndarray, e: np.ndarray, iters: int = 100):
+def _tangent(n: np.ndarray) -> np.ndarray:
+    """I - n n^T, batched."""
+    return np.eye(3) - n[..., :, None] * n[..., None, :]
+
+
+def _ellipsoid_project(p: np.ndarray, e: np.ndarray, iters: int = 100, with_den: bool = False):
     """Closest point on the ellipsoid sum (x_i/e_i)^2 = 1 (axis-aligned, centred).
 
     The closest point is x_i = e_i^2 y_i / (t + e_i^2) with t the root of
@@ -231,7 +284,25 @@ def _ellipsoid_project(p: np.ndarray, e: np.ndarray, iters: int = 100):
     n, _ = _unit(x / e2, np.array([0.0, 0.0, 1.0]))
     inside = np.sum((p / e) ** 2, -1) < 1.0
     d = np.linalg.norm(p - x, axis=-1)
+    if with_den:
+        return x, n, np.where(inside, -d, d), s[..., None] + shift
     return x, n, np.where(inside, -d, d)
+
+
+def _ellipsoid_normal_jacobian(p: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """dn/dp for the ellipsoid: x = a p with a_i = e_i^2/(t + e_i^2) and the constraint
+    sum (x_i/e_i)^2 = 1 give dx/dp = diag(a) - u u^T / D, u = x/(t + e^2),
+    D = sum x_i^2 / (e_i^2 (t + e_i^2)); then n = normalize(x / e^2)."""
+    x, n, _, den = _ellipsoid_project(p, e, with_den=True)
+    e2 = e * e
+    a = e2 / den
+    u = x / den
+    D = np.sum(x * x / (e2 * den), axis=-1)
+    dx = a[..., :, None] * np.eye(3) - u[..., :, None] * u[..., None, :] / D[..., None, None]
+    gvec = x / e2
+    gnorm = np.linalg.norm(gvec, axis=-1)
+    J = _tangent(n) @ (dx / e2[..., :, None]) / gnorm[..., None, None]
+    return n, J
 
 
 @dataclass
@@ -244,6 +315,9 @@ class Ellipsoid(Shape):
 
     def project(self, p):
         return _ellipsoid_project(p, self.semi_axes)
+
+    def normal_jacobian(self, p):
+        return _ellipsoid_normal_jacobian(p, self.semi_axes)
 
     def volume(self):
         return 4.0 / 3.0 * np.pi * float(np.prod(self.semi_axes))
@@ -288,6 +362,15 @@ class Egg(Shape):
         top = (q[..., 2] >= 0)[..., None]
         x = np.where(top, xe, xs)
         return x + self.offset, np.where(top, ne, n_s), np.where(top[..., 0], de, ds)
+
+    def normal_jacobian(self, p):
+        q = self.to_egg(p)
+        a, b = self.top_semi_axis, self.radius
+        ne, Je = _ellipsoid_normal_jacobian(q, np.array([b, b, a]))
+        n_s, rho = _unit(q, np.array([0.0, 0.0, -1.0]))
+        Js = _tangent(n_s) / np.maximum(rho, _TINY)[..., None, None]
+        top = q[..., 2] >= 0
+        return (np.where(top[..., None], ne, n_s), np.where(top[..., None, None], Je, Js))
 
     def volume(self):
         a, b = self.top_semi_axis, self.radius

@@ -197,3 +197,33 @@ def perpendicular(n: np.ndarray) -> np.ndarray:
     a = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0])
     u = a - np.dot(a, n) * n
     return u / np.linalg.norm(u)
+
+
+def _jl_coeffs(th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(1 - cos t)/t^2 and (t - sin t)/t^3, with their series near zero."""
+    small = th < 1e-4
+    ts = np.where(small, 1.0, th)
+    a = np.where(small, 0.5 - th**2 / 24.0, (1.0 - np.cos(ts)) / ts**2)
+    b = np.where(small, 1.0 / 6.0 - th**2 / 120.0, (ts - np.sin(ts)) / ts**3)
+    return a, b
+
+
+def left_jacobian(phi: np.ndarray) -> np.ndarray:
+    """J_l(phi): exp(phi + d) = exp(J_l(phi) d) exp(phi) to first order (batched, (..., 3, 3))."""
+    phi = np.asarray(phi, dtype=float)
+    th = np.linalg.norm(phi, axis=-1)
+    a, b = _jl_coeffs(th)
+    K = skew(phi)
+    return np.eye(3) + a[..., None, None] * K + b[..., None, None] * (K @ K)
+
+
+def left_jacobian_inv(phi: np.ndarray) -> np.ndarray:
+    """J_l(phi)^-1: log(exp(e) exp(phi)) = phi + J_l^-1(phi) e to first order."""
+    phi = np.asarray(phi, dtype=float)
+    th = np.linalg.norm(phi, axis=-1)
+    small = th < 1e-4
+    ts = np.where(small, 1.0, th)
+    c = np.where(small, 1.0 / 12.0 + th**2 / 720.0,
+                 1.0 / ts**2 - (1.0 + np.cos(ts)) / (2.0 * ts * np.sin(np.where(small, 1.0, ts))))
+    K = skew(phi)
+    return np.eye(3) - 0.5 * K + c[..., None, None] * (K @ K)

@@ -1,0 +1,99 @@
+"""Levenberg-Marquardt on sparse normal equations, with box bounds.
+
+Each iteration solves (J^T J + lambda D) dx = -J^T r with D the diagonal of J^T J (Marquardt
+scaling, so the damping is invariant to the units of each variable) by sparse LU; the
+block-banded structure in time keeps the fill-in small. Bounds are honoured by projection:
+variables at a bound whose gradient pushes outward are held for the iteration, the step is
+clipped to the box, and a step is accepted only if the cost falls (Nielsen's damping update).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+
+@dataclass
+class SolveResult:
+    x: np.ndarray
+    cost: float
+    iterations: int
+    converged: bool
+    status: str
+    history: list[float] = field(default_factory=list)
+
+
+Evaluate = Callable[[np.ndarray, bool], tuple[np.ndarray, "sp.csr_matrix | None", dict]]
+
+
+def levenberg_marquardt(evaluate: Evaluate, x0: np.ndarray, lower: np.ndarray | None = None,
+                        upper: np.ndarray | None = None, max_iterations: int = 100,
+                        ftol: float = 1e-9, gtol: float = 1e-10, lam0: float = 1e-3,
+                        callback: Callable[[int, float, dict, float, float], None] | None = None
+                        ) -> SolveResult:
+    """Minimise ||r(x)||^2. ``evaluate(x, jac)`` returns (r, J, per-term costs)."""
+    n = len(x0)
+    lo = np.full(n, -np.inf) if lower is None else lower
+    hi = np.full(n, np.inf) if upper is None else upper
+    x = np.clip(x0, lo, hi)
+    r, J, costs = evaluate(x, True)
+    f = float(r @ r)
+    lam, nu = lam0, 2.0
+    history = [f]
+    status, converged = "max_iterations", False
+    it = 0
+    for it in range(1, max_iterations + 1):
+        g = J.T @ r
+        free = ~(((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0)))
+        if np.max(np.abs(g[free]), initial=0.0) <= gtol * max(1.0, f):
+            status, converged = "gradient", True
+            break
+        H = (J.T @ J).tocsc()
+        d = H.diagonal()
+        d = np.maximum(d, 1e-12 * max(d.max(initial=0.0), 1e-300))
+        idx = np.flatnonzero(free)
+        Hf = H[idx][:, idx]
+        accepted = False
+        for _ in range(30):
+            A = Hf + sp.diags(lam * d[idx], format="csc")
+            try:
+                step_f = spla.spsolve(A, -g[idx])
+            except RuntimeError:
+                step_f = np.full(len(idx), np.nan)
+            if not np.all(np.isfinite(step_f)):
+                lam *= nu
+                nu *= 2
+                continue
+            step = np.zeros(n)
+            step[idx] = step_f
+            x_new = np.clip(x + step, lo, hi)
+            dx = x_new - x
+            r_new, J_new, costs_new = evaluate(x_new, True)
+            f_new = float(r_new @ r_new)
+            # predicted decrease of the linear model for the step actually taken
+            Jdx = J @ dx
+            pred = f - float((r + Jdx) @ (r + Jdx))
+            if f_new < f and np.isfinite(f_new):
+                rho = (f - f_new) / pred if pred > 0 else 0.0
+                lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                nu = 2.0
+                accepted = True
+                break
+            lam *= nu
+            nu *= 2.0
+        if not accepted:
+            status, converged = "no_decrease", True  # a local minimum at this damping
+            break
+        rel = (f - f_new) / max(f, 1e-300)
+        step_norm = float(np.linalg.norm(dx))
+        x, r, J, costs, f = x_new, r_new, J_new, costs_new, f_new
+        history.append(f)
+        if callback is not None:
+            callback(it, f, costs, step_norm, lam)
+        if rel < ftol:
+            status, converged = "ftol", True
+            break
+    return SolveResult(x, f, it, converged, status, history)
