@@ -6,5 +6,10 @@ stages:
     needs: []
     reads: [task, object, profile.motion]
     summary: [frames, duration, path_length, rotation_deg]
+  floating:
+    _target_: stages.floating.run
+    needs: [motion]
+    reads: [task, object, stage.floating, profile.floating, seed]
+    summary: [iterations, ne_force_max, friction_ratio_max, final_position_error, final_orientation_error_deg]
 validators:
   - stages.tasks.validate.check_task

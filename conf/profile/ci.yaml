@@ -2,3 +2,5 @@
 name: ci
 motion:
   dt_scale: 2.0
+floating:
+  iteration_scale: 1.0

@@ -3,3 +3,6 @@ name: full
 motion:
   # multiplies the task's time step (coarser plans are cheaper for every later stage)
   dt_scale: 1.0
+floating:
+  # multiplies the iterations of every continuation step
+  iteration_scale: 1.0

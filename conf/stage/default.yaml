@@ -1,2 +1,35 @@
 # Per-stage weights and solver settings, one node per stage.
 motion: {}
+floating:
+  # term weights (000 "Step 1" terms); 0 switches a term off
+  weights:
+    task: 1.0e+5
+    ceTracking: 1.0e+4
+    linMomentum: 1.0
+    angMomentum: 1.0e+3
+    forceReg: 1.0e-3
+    frictionCone: 1.0e-2
+    ci_object: 1.0e+5
+    ci_environment: 1.0e+5
+    floatingContactAccel: 1.0e-7
+    accelerationRegularization: 1.0e-5
+    angularAccelerationRegularization: 1.0e-3
+  # continuation: task terms first, physics (linMomentum, angMomentum, frictionCone) raised
+  schedule:
+    - {physics: 0.01, iterations: 30, noise: 0.0}
+    - {physics: 0.1, iterations: 30, noise: 1.0e-3}
+    - {physics: 1.0, iterations: 60, noise: 1.0e-3}
+  # friction-cone sharpening alpha, c regulariser in square roots, |f_t| smoothing; alpha and
+  # eps_f are per unit of the task's force scale (the weight, or the peak inertial load)
+  alpha: 20.0
+  eta: 1.0e-3
+  eps_f: 1.0e-3
+  # task residual: metres per radian of orientation error
+  rot_scale: 0.05
+  # inward force the initial static balance starts from, per unit of the force scale
+  squeeze: 0.5
+  # post-processing: a contact with c above this may be kept active to balance a frame
+  c_keep: 0.005
+  solver:
+    ftol: 1.0e-10
+    gtol: 1.0e-12

@@ -13,10 +13,12 @@ task:
     - {type: translate, delta: [0.0, 0.0, 0.05], duration: 1.5}
     - {type: rotate, axis: [0.0, 1.0, 0.0], angle_deg: -90.0, duration: 2.0}
     - {type: hold, duration: 0.25}
+  # two pinches along the pencil: friction at +-25 mm gives the torque that turns it upright
   contacts:
-    - [0.0, 0.004, 0.0]
-    - [0.0, -0.004, 0.0]
-    - [-0.004, 0.0, 0.03]
+    - [0.0, 0.004, 0.025]
+    - [0.0, -0.004, 0.025]
+    - [0.0, 0.004, -0.025]
+    - [0.0, -0.004, -0.025]
   environment_contacts:
     - [0.004, 0.0, 0.06]
     - [0.004, 0.0, -0.06]

@@ -91,6 +91,7 @@ class FloatingModel:
     alpha: float  # friction-cone sharpening (1/N)
     eta: float  # c regulariser inside square roots
     eps_f: float  # smoothing of the tangential force norm (N)
+    force_scale: float = 1.0  # typical force of the task (N)
 
     @property
     def T(self) -> int:

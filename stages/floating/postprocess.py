@@ -1,0 +1,161 @@
+"""Floating post-processing (000, "Floating Post-Processing"), in its strong form.
+
+1. Snap the contact invariants: c > 0.5 becomes 1, the rest 0; lifted contacts carry no force.
+   Where a frame cannot be balanced with the snapped set, contacts the optimiser still used
+   (c above ``c_keep``) are put back and the frame is solved again; failing that, every
+   contact whose point lies within ``SURFACE_TOL`` of the surface.
+2. Put active contact points on the surface (their projection; ci_object has them within a
+   fraction of a millimetre already).
+3. With the motion and the contact points fixed, the forces of each frame are a convex
+   problem: the Newton-Euler equalities, a second-order friction cone per active contact, and
+   the forces nearest to the optimised ones. A per-frame conic programme (cvxpy, Clarabel)
+   makes the plan exactly balanced where that is feasible; an exact L1 penalty on the
+   equality residual keeps every frame solvable and names the frames where it is not.
+
+The programme is built once with parameters (DPP), so each frame only re-solves.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stages.floating.problem import FloatingModel, FloatingState
+from stages.floating.solve import required_wrench
+from stages.geometry import so3
+
+#: contacts this near the surface may be used by the force solve (m)
+SURFACE_TOL = 1e-3
+#: weight of the L1 penalty on the Newton-Euler residual (exact once above the multipliers)
+PENALTY = 1e4
+
+
+@dataclass
+class PostResult:
+    x: np.ndarray
+    infeasible_frames: list[int]
+    residual_force: np.ndarray  # (T,) norm of the force residual the conic solve left
+    residual_torque: np.ndarray  # (T,)
+    solver_status: list[str]
+
+
+class FrameForces:
+    """The per-frame conic programme for N contacts, as a parametrised cvxpy problem."""
+
+    def __init__(self, N: int, mu: np.ndarray, force_scale: float, length: float) -> None:
+        """Torques enter divided by ``length`` (the object's size), so that the slack of the
+        force and torque rows is in newtons alike."""
+        import cvxpy as cp
+
+        self.N = N
+        self.length = float(length)
+        self.f = cp.Variable((N, 3))
+        self.s = cp.Variable(6)
+        self.active = cp.Parameter(N, nonneg=True)
+        self.axis = [cp.Parameter(3) for _ in range(N)]
+        self.tangent = [cp.Parameter((2, 3)) for _ in range(N)]
+        self.arm = [cp.Parameter((3, 3)) for _ in range(N)]  # skew(R r_j)
+        self.f_ref = cp.Parameter((N, 3))
+        self.wrench = cp.Parameter(6)
+        cons = []
+        big = 1e4
+        for j in range(N):
+            fj = self.f[j]
+            cons.append(cp.norm(self.tangent[j] @ fj) <= float(mu[j]) * (self.axis[j] @ fj))
+            cons.append(cp.norm(fj, "inf") <= big * self.active[j])
+        total = cp.sum(self.f, axis=0)
+        moment = sum(self.arm[j] @ self.f[j] for j in range(N))
+        cons.append(cp.hstack([total, moment / length]) + self.s == self.wrench)
+        # forces in units of the object's weight, so the penalty means the same for any mass
+        obj = (cp.sum_squares(self.f - self.f_ref) / force_scale**2
+               + PENALTY * cp.norm1(self.s) / force_scale)
+        self.problem = cp.Problem(cp.Minimize(obj), cons)
+
+    def solve(self, active, axis, tangent, arm, f_ref, wrench):
+        import cvxpy as cp
+
+        self.active.value = active.astype(float)
+        for j in range(self.N):
+            self.axis[j].value = axis[j]
+            self.tangent[j].value = tangent[j]
+            self.arm[j].value = arm[j]
+        self.f_ref.value = f_ref
+        self.wrench.value = np.concatenate([wrench[:3], wrench[3:] / self.length])
+        try:
+            self.problem.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError:
+            return None, np.full(6, np.inf), "solver_error"
+        if self.f.value is None:
+            return None, np.full(6, np.inf), str(self.problem.status)
+        f = np.where(active[:, None], self.f.value, 0.0)
+        slack = self.s.value.copy()
+        slack[3:] *= self.length
+        return f, slack, str(self.problem.status)
+
+
+def tangent_basis(axis: np.ndarray) -> np.ndarray:
+    """Two unit vectors orthogonal to each axis (..., 2, 3)."""
+    a = np.where(np.abs(axis[..., :1]) < 0.9, np.array([1.0, 0, 0]), np.array([0, 1.0, 0]))
+    u = np.cross(axis, a)
+    u /= np.linalg.norm(u, axis=-1, keepdims=True)
+    v = np.cross(axis, u)
+    return np.stack([u, v], axis=-2)
+
+
+def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torque: float,
+                c_keep: float = 0.05) -> PostResult:
+    L = model.layout
+    v = {k: a.copy() for k, a in L.split(x).items()}
+    c = (v["c"] > 0.5).astype(float)
+    closest, _, sd = model.shape.project(v["r"])
+    used = v["c"] > c_keep
+    near = np.abs(sd) <= SURFACE_TOL
+    r = np.where((used | near)[..., None], closest, v["r"])
+    f_opt = v["f"] * v["c"][..., None]
+    x1 = L.join(v["p"], v["delta"], f_opt, r, c)
+    state = FloatingState(model, x1)
+    force, torque = required_wrench(model, state)
+    axis = np.where(model.is_env[None, :, None], np.array([0.0, 0.0, 1.0]),
+                    -np.einsum("tab,tjb->tja", state.Rm, state.n_b))
+    tangent = tangent_basis(axis)
+    arms = so3.skew(state.Rr)
+    fscale = model.force_scale
+    prog = FrameForces(model.N, model.mu, fscale, model.shape.bounding_radius())
+    f_new = np.zeros_like(f_opt)
+    res_f = np.zeros(model.T)
+    res_t = np.zeros(model.T)
+    statuses = []
+    infeasible = []
+    for t in range(model.T):
+        wrench = np.concatenate([force[t], torque[t]])
+        tries = [c[t] > 0]
+        for more in (used[t] | tries[0], near[t] | used[t] | tries[0]):
+            if (more & ~tries[-1]).any():
+                tries.append(more)
+        best = None
+        for active in tries:
+            f, sl, status = prog.solve(active, axis[t], tangent[t], arms[t], f_opt[t], wrench)
+            if f is None:
+                continue
+            rf, rt = float(np.linalg.norm(sl[:3])), float(np.linalg.norm(sl[3:]))
+            ok = rf <= tol_force and rt <= tol_torque
+            if best is None or ok or (rf / tol_force + rt / tol_torque
+                                      < best[3] / tol_force + best[4] / tol_torque):
+                best = (active, f, status, rf, rt)
+            if ok:
+                break
+        if best is None:
+            statuses.append("failed")
+            infeasible.append(t)
+            f_new[t] = 0.0
+            res_f[t] = res_t[t] = np.inf
+            continue
+        active, f, status, res_f[t], res_t[t] = best
+        statuses.append(status)
+        c[t] = active.astype(float)
+        f_new[t] = f
+        if res_f[t] > tol_force or res_t[t] > tol_torque:
+            infeasible.append(t)
+    r = np.where((c > 0)[..., None], closest, v["r"])
+    x2 = L.join(v["p"], v["delta"], f_new, r, c)
+    return PostResult(x2, infeasible, res_f, res_t, statuses)

@@ -1,0 +1,1 @@
+"""Shared visualisation: Foxglove scenes in MCAP, surface meshes of shapes, plot helpers."""
