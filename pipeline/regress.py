@@ -7,7 +7,9 @@ with ``tests/baselines/<task>.json`` and a table is printed. Exit code 1 on any 
 ``update=true`` rewrites the baselines from this run, keeping their tolerances. Any other
 ``key=value`` is passed to every task as a Hydra override (e.g. ``paths.outputs=/tmp/x``).
 
-A baseline file::
+Shared tolerances and ignored metrics for every task live in ``tests/baselines/
+tolerances.json`` (``{"tolerances": {pattern: {"rel": .., "abs": ..}}, "ignore": [..]}``);
+a task's baseline file may add its own. A baseline file::
 
     {"task": ..., "profile": "ci",
      "metrics": {"motion.frames": 33, ...},
@@ -64,6 +66,22 @@ def run_task(task: str, overrides: Sequence[str]) -> dict[str, Any]:
             "run_dir": str(result.run_dir)}
 
 
+def shared_spec(base_dir: Path) -> dict:
+    path = base_dir / "tolerances.json"
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def with_shared(baseline: dict | None, shared: dict) -> dict | None:
+    """The task's baseline with the shared tolerances and ignores under its own."""
+    if baseline is None:
+        return None
+    merged = dict(baseline)
+    merged["tolerances"] = {**shared.get("tolerances", {}), **baseline.get("tolerances", {})}
+    merged["ignore"] = sorted(set(shared.get("ignore", [])) | set(baseline.get("ignore",
+                                                                           DEFAULT_IGNORE)))
+    return merged
+
+
 def _tol(baseline: dict, key: str) -> dict:
     tols = baseline.get("tolerances", {})
     out = dict(DEFAULT_TOL)
@@ -111,14 +129,14 @@ def compare(result: dict, baseline: dict | None) -> list[str]:
     return problems
 
 
-def write_baseline(result: dict, path: Path) -> None:
+def write_baseline(result: dict, path: Path, shared: dict) -> None:
     old = json.loads(path.read_text()) if path.is_file() else {}
+    ignore = set(old.get("ignore", DEFAULT_IGNORE)) | set(shared.get("ignore", []))
     data = {
         "task": result["task"], "profile": "ci",
         "metrics": {k: v for k, v in sorted(result["metrics"].items())
-                    if not any(fnmatch.fnmatch(k, p)
-                               for p in old.get("ignore", DEFAULT_IGNORE))},
-        "tolerances": old.get("tolerances", {"default": dict(DEFAULT_TOL)}),
+                    if not any(fnmatch.fnmatch(k, p) for p in ignore)},
+        "tolerances": old.get("tolerances", {}),
         "ignore": old.get("ignore", list(DEFAULT_IGNORE)),
     }
     path.write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
@@ -179,6 +197,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                   "metrics": {}, "records": {}, "seconds": 0.0, "log": ""}
                 advance(t)
     base_dir = Path(opts["baselines"])
+    shared = shared_spec(base_dir)
     table = Table("task", "stages", "metrics", "seconds", "result", title="regression")
     failed = 0
     details = []
@@ -187,8 +206,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         path = base_dir / f"{t}.json"
         if opts["update"] and r["ok"]:
             base_dir.mkdir(parents=True, exist_ok=True)
-            write_baseline(r, path)
-        baseline = json.loads(path.read_text()) if path.is_file() else None
+            write_baseline(r, path, shared)
+        baseline = with_shared(json.loads(path.read_text()) if path.is_file() else None, shared)
         problems = compare(r, baseline)
         stages = " ".join(f"{n}:{v['state']}" for n, v in r["records"].items())
         table.add_row(t, stages, str(len(r["metrics"])), f"{r['seconds']:.1f}",
