@@ -294,3 +294,13 @@ def test_left_jacobian_and_its_inverse():
             # exp(phi + d) exp(phi)^-1 = exp(J_l d)
             lhs = so3.log(so3.mul(so3.exp(phi[k] + d), so3.conj(so3.exp(phi[k])))) / h
             assert np.allclose(lhs, J[k][:, i], atol=1e-6)
+
+
+def test_points_a_rounding_error_outside_a_face_keep_the_face_normal():
+    b = Box(np.array([0.03, 0.03, 0.03]))
+    p = np.array([[0.0, 2e-9, -0.03 - 1e-17], [0.03 + 1e-17, 0.0, 0.001]])
+    _, n, d = b.project(p)
+    assert np.allclose(n, [[0, 0, -1], [1, 0, 0]]) and np.allclose(d, 0.0, atol=1e-15)
+    c = Cylinder(0.02, 0.03)
+    _, n, _ = c.project(np.array([[0.0, 0.0, 0.03 + 1e-17], [0.02 + 1e-18, 0.0, 0.0]]))
+    assert np.allclose(n, [[0, 0, 1], [1, 0, 0]])

@@ -33,3 +33,6 @@ floating:
   solver:
     ftol: 1.0e-10
     gtol: 1.0e-12
+    # safeguards in scaled variables: largest step, and the damping floor
+    max_step: 0.5
+    curvature_floor: 1.0e-4

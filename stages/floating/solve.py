@@ -110,6 +110,17 @@ def bounds(model: FloatingModel) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+def variable_scale(model: FloatingModel) -> np.ndarray:
+    """Typical magnitudes: positions a tenth of the object, rotations 0.1 rad, forces the
+    task's force scale, contact points a tenth of the object, c one."""
+    L = model.layout
+    size = model.shape.bounding_radius()
+    T, N = model.T, model.N
+    return L.join(np.full((T, 3), 0.1 * size), np.full((T, 3), 0.1),
+                  np.full((T, N, 3), model.force_scale), np.full((T, N, 3), 0.1 * size),
+                  np.ones((T, N)))
+
+
 def recentre(model: FloatingModel, x: np.ndarray) -> np.ndarray:
     """Fold the rotation vectors into the reference orientations (q_ref <- q, delta <- 0), so
     the local parameterisation stays small and regular."""
@@ -197,7 +208,10 @@ def solve(model: FloatingModel, x0: np.ndarray, params: Mapping[str, Any], seed:
 
         result = levenberg_marquardt(evaluate, x, lo, hi, max_iterations=max_it,
                                      ftol=float(params["solver"]["ftol"]),
-                                     gtol=float(params["solver"]["gtol"]), callback=cb)
+                                     gtol=float(params["solver"]["gtol"]), callback=cb,
+                                     x_scale=variable_scale(model),
+                                     max_step=float(params["solver"]["max_step"]),
+                                     curvature_floor=float(params["solver"]["curvature_floor"]))
         x = result.x
         total_it += result.iterations
         _, _, costs = evaluate(x, False)

@@ -77,10 +77,32 @@ class MeshShape(Shape):
         q = o3d.core.Tensor(flat)
         ans = self.scene.compute_closest_points(q)
         closest = ans["points"].numpy().astype(float)
-        normal = ans["primitive_normals"].numpy().astype(float)
+        face_n = ans["primitive_normals"].numpy().astype(float)
         sd = self.scene.compute_signed_distance(q).numpy().astype(float)
+        # the gradient of the signed distance: (p - x)/sd off the surface (it differs from the
+        # face normal where the closest point is on an edge or a vertex), the face normal on it
+        v = flat - closest
+        away = np.abs(sd) > 1e-7
+        normal = np.where(away[:, None], v / np.where(away, sd, 1.0)[:, None], face_n)
+        normal /= np.linalg.norm(normal, axis=1, keepdims=True)
         shape = p.shape
         return closest.reshape(shape), normal.reshape(shape), sd.reshape(shape[:-1])
+
+    def normal_jacobian(self, p):
+        """Zero where the closest point is inside a face (a flat facet); where it is an edge
+        or a vertex, the normal turns about that feature as about a point: (I - n n^T)/|sd|
+        (exact for a vertex, the rotation part for an edge)."""
+        import open3d as o3d
+
+        p = np.asarray(p, dtype=float)
+        x, n, sd = self.project(p)
+        flat = p.reshape(-1, 3).astype(np.float32)
+        face_n = self.scene.compute_closest_points(o3d.core.Tensor(flat))[
+            "primitive_normals"].numpy().astype(float).reshape(p.shape)
+        on_face = np.einsum("...i,...i->...", face_n, n) > 1 - 1e-9
+        J = (np.eye(3) - n[..., :, None] * n[..., None, :]) / np.maximum(
+            np.abs(sd), 1e-9)[..., None, None]
+        return n, np.where(on_face[..., None, None], 0.0, J)
 
     def volume(self):
         return mesh_mass_properties(self.vertices, self.triangles)[0]

@@ -94,9 +94,10 @@ class Box(Shape):
         p = np.asarray(p, dtype=float)
         h = self.half_extents
         q = np.clip(p, -h, h)
-        outside = np.any(np.abs(p) > h, axis=-1)
-        # outside: the clamped point; normal along p - q
+        # outside: the clamped point, normal along p - q; a point a rounding error outside a
+        # face counts as on it (p - q has no direction then)
         n_out, d_out = _unit(p - q, np.array([0.0, 0.0, 1.0]))
+        outside = np.any(np.abs(p) > h, axis=-1) & (d_out > _TINY)
         # inside or on the surface: the nearest face
         gap = h - np.abs(p)
         k = np.argmin(gap, axis=-1)
@@ -114,9 +115,9 @@ class Box(Shape):
         p = np.asarray(p, dtype=float)
         h = self.half_extents
         _, n, _ = self.project(p)
-        outside = np.any(np.abs(p) > h, axis=-1)
-        free = (np.abs(p) > h).astype(float)  # the clamped coordinates move the witness
         dist = np.linalg.norm(p - np.clip(p, -h, h), axis=-1)
+        outside = np.any(np.abs(p) > h, axis=-1) & (dist > _TINY)
+        free = (np.abs(p) > h).astype(float)  # the clamped coordinates move the witness
         J = _tangent(n) * free[..., None, :] / np.maximum(dist, _TINY)[..., None, None]
         return n, np.where(outside[..., None, None], J, 0.0)  # inside: a flat face
 
@@ -148,12 +149,12 @@ class Cylinder(Shape):
         radial, rho = _unit(np.concatenate([p[..., :2], np.zeros(p.shape[:-1] + (1,))], -1),
                             np.array([1.0, 0.0, 0.0]))
         z = p[..., 2]
-        outside = (rho > r) | (np.abs(z) > h)
         zs = np.where(z < 0, -1.0, 1.0)
         # outside: clamp in the (rho, z) half plane
         c_out = radial * np.minimum(rho, r)[..., None]
         c_out[..., 2] = np.clip(z, -h, h)
         n_out, d_out = _unit(p - c_out, np.array([0.0, 0.0, 1.0]))
+        outside = ((rho > r) | (np.abs(z) > h)) & (d_out > _TINY)
         # inside: nearer of the side and the cap
         side = (r - rho) <= (h - np.abs(z))
         c_side = radial * r
@@ -179,9 +180,12 @@ class Cylinder(Shape):
         Pxy = np.diag([1.0, 1.0, 0.0])
         d_radial = (Pxy - radial[..., :, None] * radial[..., None, :]) / np.maximum(
             rho, _TINY)[..., None, None]
-        side_out = (rho > r) & (np.abs(z) <= h)
-        rim = (rho > r) & (np.abs(z) > h)
-        side_in = ~(rho > r) & ~(np.abs(z) > h) & ((r - rho) <= (h - np.abs(z)))
+        gap = np.linalg.norm(p - np.where(((rho > r) | (np.abs(z) > h))[..., None], x, p),
+                             axis=-1)
+        out = gap > _TINY
+        side_out = (rho > r) & (np.abs(z) <= h) & out
+        rim = (rho > r) & (np.abs(z) > h) & out
+        side_in = ~out & ((r - np.minimum(rho, r)) <= (h - np.minimum(np.abs(z), h)))
         v = p - x
         dv = np.eye(3) - r * d_radial
         J_rim = _tangent(n) @ dv / np.maximum(np.linalg.norm(v, axis=-1), _TINY)[..., None, None]

@@ -5,6 +5,12 @@ scaling, so the damping is invariant to the units of each variable) by sparse LU
 block-banded structure in time keeps the fill-in small. Bounds are honoured by projection:
 variables at a bound whose gradient pushes outward are held for the iteration, the step is
 clipped to the box, and a step is accepted only if the cost falls (Nielsen's damping update).
+
+With ``x_scale`` (a typical magnitude per variable) two safeguards act in scaled variables
+x / x_scale: the damping diagonal has a floor (``curvature_floor`` times the mean scaled
+curvature), so directions the residuals barely see (a contact sliding along a flat face) are
+damped instead of taking huge steps; and no step moves a variable by more than ``max_step``
+of its scale, so a linearisation is never trusted across a whole object.
 """
 from __future__ import annotations
 
@@ -32,8 +38,9 @@ Evaluate = Callable[[np.ndarray, bool], tuple[np.ndarray, "sp.csr_matrix | None"
 def levenberg_marquardt(evaluate: Evaluate, x0: np.ndarray, lower: np.ndarray | None = None,
                         upper: np.ndarray | None = None, max_iterations: int = 100,
                         ftol: float = 1e-9, gtol: float = 1e-10, lam0: float = 1e-3,
-                        callback: Callable[[int, float, dict, float, float], None] | None = None
-                        ) -> SolveResult:
+                        callback: Callable[[int, float, dict, float, float], None] | None = None,
+                        x_scale: np.ndarray | None = None, max_step: float = 0.5,
+                        curvature_floor: float = 1e-4) -> SolveResult:
     """Minimise ||r(x)||^2. ``evaluate(x, jac)`` returns (r, J, per-term costs)."""
     n = len(x0)
     lo = np.full(n, -np.inf) if lower is None else lower
@@ -53,6 +60,9 @@ def levenberg_marquardt(evaluate: Evaluate, x0: np.ndarray, lower: np.ndarray | 
             break
         H = (J.T @ J).tocsc()
         d = H.diagonal()
+        if x_scale is not None:
+            scaled = d * x_scale**2
+            d = np.maximum(d, curvature_floor * max(scaled.mean(), 1e-300) / x_scale**2)
         d = np.maximum(d, 1e-12 * max(d.max(initial=0.0), 1e-300))
         idx = np.flatnonzero(free)
         Hf = H[idx][:, idx]
@@ -69,6 +79,10 @@ def levenberg_marquardt(evaluate: Evaluate, x0: np.ndarray, lower: np.ndarray | 
                 continue
             step = np.zeros(n)
             step[idx] = step_f
+            if x_scale is not None:
+                big = np.max(np.abs(step) / x_scale)
+                if big > max_step:
+                    step *= max_step / big
             x_new = np.clip(x + step, lo, hi)
             dx = x_new - x
             r_new, J_new, costs_new = evaluate(x_new, True)
