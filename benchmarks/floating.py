@@ -3,7 +3,7 @@
 From the same initial guess and on the same objective (the final continuation step's weights),
 compare: this project's sparse Levenberg-Marquardt; scipy ``least_squares`` (trf, sparse
 Jacobian, bounds); scipy L-BFGS-B with finite-difference gradients, run until it reaches our
-final cost or for 20x our time. Prints a table.
+final cost or for 20x our time (``BENCH_BUDGET=60`` for longer). Prints a table.
 
     .venv/bin/python benchmarks/floating.py [task] [overrides ...]
 """
@@ -25,6 +25,10 @@ from stages.floating.solve import bounds, build_model, initial_guess, make_cost 
 from stages.optim.solver import levenberg_marquardt  # noqa: E402
 from stages.tasks.model import ObjectModel  # noqa: E402
 from stages.tasks.motion import expand  # noqa: E402
+
+
+#: how long L-BFGS-B may run, in multiples of our solve time (BENCH_BUDGET overrides)
+BUDGET = float(__import__("os").environ.get("BENCH_BUDGET", "20"))
 
 
 def main(argv: list[str]) -> None:
@@ -54,8 +58,7 @@ def main(argv: list[str]) -> None:
     t0 = time.perf_counter()
     lm = levenberg_marquardt(evaluate, x0, lo, hi, max_iterations=200, ftol=1e-10, gtol=1e-12)
     t_lm = time.perf_counter() - t0
-    rows.append(("sparse LM (ours)", t_lm, lm.cost, lm.iterations, "converged" if lm.converged
-                 else lm.status))
+    rows.append(("sparse LM (ours)", t_lm, lm.cost, lm.iterations, lm.status))
 
     from scipy.optimize import least_squares, minimize
 
@@ -66,7 +69,7 @@ def main(argv: list[str]) -> None:
     t_ls = time.perf_counter() - t0
     rows.append(("scipy least_squares trf (sparse J)", t_ls, 2 * ls.cost, ls.nfev, ls.status))
 
-    budget = 20 * t_lm
+    budget = BUDGET * t_lm
     best = {"f": f0, "t_reach": None}
     t0 = time.perf_counter()
 
@@ -87,7 +90,7 @@ def main(argv: list[str]) -> None:
     reached = best["t_reach"] is not None
     rows.append(("scipy L-BFGS-B, finite-difference gradient", best["t_reach"] or t_lb,
                  best["f"], res.nit, "reached our cost" if reached else
-                 f"stopped at 20x our time ({budget:.1f} s)"))
+                 f"stopped at {BUDGET:g}x our time ({budget:.1f} s)"))
 
     print(f"task {task_name}: {model.T} frames, {model.N} contacts, {n} variables; "
           f"start cost {f0:.4g}")

@@ -25,18 +25,20 @@ def outputs(tmp_path_factory) -> Path:
     return tmp_path_factory.mktemp("floating")
 
 
-def run_task(outputs: Path, task: str):
+def run_task(outputs: Path, task: str, *overrides: str):
     cfg = compose_config([f"task={task}", "profile=ci", f"paths.outputs={outputs}",
-                          "until=floating"])
+                          "until=floating", *overrides])
     result = run_pipeline(cfg, prepare(cfg))
     rec = result.records["floating"]
     assert rec.state in ("computed", "cached"), rec.reason
     return cfg, Path(rec.path)
 
 
-@pytest.mark.parametrize("task", TASKS)
-def test_plan_is_valid(outputs, task):
-    cfg, entry = run_task(outputs, task)
+@pytest.mark.parametrize("task,overrides", [(t, ()) for t in TASKS]
+                         + [("sphere_rotate", ("object=mesh_sphere",))],
+                         ids=TASKS + ["sphere_rotate-mesh"])
+def test_plan_is_valid(outputs, task, overrides):
+    cfg, entry = run_task(outputs, task, *overrides)
     meta = json.loads((entry / "meta.json").read_text())
     with np.load(entry / "artifact.npz", allow_pickle=False) as z:
         a = {k: z[k] for k in z.files}

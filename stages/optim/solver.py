@@ -70,7 +70,9 @@ def levenberg_marquardt(evaluate: Evaluate, x0: np.ndarray, lower: np.ndarray | 
         for _ in range(30):
             A = Hf + sp.diags(lam * d[idx], format="csc")
             try:
-                step_f = spla.spsolve(A, -g[idx])
+                # symmetric positive definite: no pivoting away from the diagonal
+                step_f = spla.splu(A, permc_spec="COLAMD", diag_pivot_thresh=0.0,
+                                   options={"SymmetricMode": True}).solve(-g[idx])
             except RuntimeError:
                 step_f = np.full(len(idx), np.nan)
             if not np.all(np.isfinite(step_f)):
