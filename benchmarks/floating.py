@@ -21,7 +21,8 @@ from omegaconf import OmegaConf  # noqa: E402
 
 from pipeline.app import compose_config  # noqa: E402
 from stages.floating.problem import FloatingState  # noqa: E402
-from stages.floating.solve import bounds, build_model, initial_guess, make_cost  # noqa: E402
+from stages.floating.solve import (bounds, build_model, initial_guess, make_cost,  # noqa: E402
+                                   variable_scale)
 from stages.optim.solver import levenberg_marquardt  # noqa: E402
 from stages.tasks.model import ObjectModel  # noqa: E402
 from stages.tasks.motion import expand  # noqa: E402
@@ -56,7 +57,10 @@ def main(argv: list[str]) -> None:
     rows = []
     f0 = f_scalar(x0)
     t0 = time.perf_counter()
-    lm = levenberg_marquardt(evaluate, x0, lo, hi, max_iterations=200, ftol=1e-10, gtol=1e-12)
+    sol = params["solver"]
+    lm = levenberg_marquardt(evaluate, x0, lo, hi, max_iterations=200, ftol=sol["ftol"],
+                             gtol=sol["gtol"], x_scale=variable_scale(model),
+                             max_step=sol["max_step"], curvature_floor=sol["curvature_floor"])
     t_lm = time.perf_counter() - t0
     rows.append(("sparse LM (ours)", t_lm, lm.cost, lm.iterations, lm.status))
 

@@ -119,7 +119,7 @@ class FloatingState:
         L = model.layout
         v = L.split(x)
         self.p, self.delta, self.f, self.r, self.c = v["p"], v["delta"], v["f"], v["r"], v["c"]
-        T, N = model.T, model.N
+        T = model.T
         self.q = so3.mul(so3.exp(self.delta), model.q_ref)
         self.Rm = so3.to_matrix(self.q)  # (T, 3, 3)
         self.Jl = so3.left_jacobian(self.delta)  # (T, 3, 3)
@@ -181,7 +181,7 @@ class FloatingState:
         t = np.arange(T)
         for dL, k in ((d_next, t + 1), (d_prev, t)):
             ok = (k >= 1) & (k <= T - 1)  # ghosts are constant
-            tt, kk = t[ok], k[ok]
+            kk = k[ok]
             blocks = scale[ok, None, None] * dL[ok]
             tb.add(rows[ok], L.D(kk), blocks @ self.phi_A[kk])
             tb.add(rows[ok], L.D(kk - 1), blocks @ self.phi_B[kk])

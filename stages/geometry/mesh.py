@@ -3,7 +3,6 @@ RaycastingScene, mass properties from the closed surface (divergence theorem).""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np

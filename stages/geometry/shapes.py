@@ -273,10 +273,12 @@ def _ellipsoid_project(p: np.ndarray, e: np.ndarray, iters: int = 100, with_den:
     lo = np.zeros(p.shape[:-1])
     hi = np.linalg.norm(y * e, axis=-1) + np.min(e2)
     s = 0.5 * hi
-    for _ in range(iters):
+    for it in range(iters):
         den = s[..., None] + shift
         ratio = e * y / den
         F = np.sum(ratio**2, -1) - 1.0
+        if it % 8 == 7 and np.all(np.abs(F) < 1e-15):
+            break  # Newton has converged everywhere
         dF = -2.0 * np.sum(ratio**2 / den, -1)
         lo = np.where(F > 0, s, lo)
         hi = np.where(F <= 0, s, hi)
