@@ -23,7 +23,8 @@ def random_model(shape, seed: int, T: int = 5, n_hand: int = 2, n_env: int = 1):
         goal_frames=goal_frames, goal_pos=rng.normal(size=(2, 3)) * 0.01,
         goal_quat=so3.normalize(rng.normal(size=(2, 4))), rot_scale=0.05,
         ce_frames=np.arange(1, T), ce_point=np.array([0.0, 0.0, -0.03]),
-        ce_target=rng.normal(size=(T - 1, 3)) * 0.01, alpha=3.0, eta=1e-3, eps_f=1e-2)
+        ce_target=rng.normal(size=(T - 1, 3)) * 0.01, alpha=3.0, eta=1e-3, eps_f=1e-2,
+        force_scale=0.7)
     L = model.layout
     p = rng.normal(size=(T, 3)) * 0.01
     delta = rng.normal(size=(T, 3)) * 0.3

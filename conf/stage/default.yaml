@@ -10,7 +10,7 @@ floating:
     forceReg: 1.0e-3
     frictionCone: 1.0e-2
     ci_object: 1.0e+6
-    ci_environment: 1.0e+5
+    ci_environment: 1.0e+6
     floatingContactAccel: 1.0e-7
     accelerationRegularization: 1.0e-5
     angularAccelerationRegularization: 1.0e-3

@@ -108,8 +108,12 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
     v = {k: a.copy() for k, a in L.split(x).items()}
     c = (v["c"] > 0.5).astype(float)
     closest, _, sd = model.shape.project(v["r"])
-    used = v["c"] > c_keep
-    near = np.abs(sd) <= SURFACE_TOL
+    # a table contact can only be used where its point is on the table
+    s0 = FloatingState(model, x)
+    on_table = ~model.is_env[None, :] | (np.abs(s0.w[..., 2] - model.table_height)
+                                         <= SURFACE_TOL)
+    used = (v["c"] > c_keep) & on_table
+    near = (np.abs(sd) <= SURFACE_TOL) & on_table
     r = np.where((used | near)[..., None], closest, v["r"])
     f_opt = v["f"] * v["c"][..., None]
     x1 = L.join(v["p"], v["delta"], f_opt, r, c)

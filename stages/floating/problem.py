@@ -257,7 +257,8 @@ class CeTracking:
 
 
 class LinMomentum:
-    """L_linMomentum: sum_i c_i f_i + m g - m x'' (world), every frame."""
+    """L_linMomentum: sum_i c_i f_i + m g - m x'' (world), every frame, in units of the
+    task's force scale (so one set of weights serves a 5 g pencil and a 100 g ball)."""
 
     name = "linMomentum"
 
@@ -265,20 +266,23 @@ class LinMomentum:
         m = s.model
         L = m.layout
         T, N = m.T, m.N
-        res = np.einsum("tj,tja->ta", s.c, s.f) + m.mass * m.gravity - m.mass * s.acc
+        k = 1.0 / m.force_scale
+        res = k * (np.einsum("tj,tja->ta", s.c, s.f) + m.mass * m.gravity - m.mass * s.acc)
         tb = TripletBuilder()
         if jac:
             t, j = _grid(T, N)
             rows = 3 * t
-            tb.add(rows, L.C(t, j), s.f[t, j])
-            tb.add(rows, L.F(t, j), s.c[t, j, None, None] * np.eye(3))
+            tb.add(rows, L.C(t, j), k * s.f[t, j])
+            tb.add(rows, L.F(t, j), k * s.c[t, j, None, None] * np.eye(3))
             for frames, coef in s.accel_coeffs():
-                tb.add(3 * np.arange(T), L.P(frames), (-m.mass * coef)[:, None, None] * np.eye(3))
+                tb.add(3 * np.arange(T), L.P(frames),
+                       (-k * m.mass * coef)[:, None, None] * np.eye(3))
         return tb.residual(res.ravel())
 
 
 class AngMomentum:
-    """L_angMomentum: sum_i c_i (r_i x f_i,local) - (w x I w + I w') in the object frame."""
+    """L_angMomentum: sum_i c_i (r_i x f_i,local) - (w x I w + I w') in the object frame,
+    divided by the force scale (newton-metres per unit of the task's forces)."""
 
     name = "angMomentum"
 
@@ -286,39 +290,41 @@ class AngMomentum:
         m = s.model
         L = m.layout
         T, N = m.T, m.N
+        k = 1.0 / m.force_scale
         tau = np.einsum("tj,tja->ta", s.c, np.cross(s.r, s.Fb))
-        res = tau - s.Ldot
+        res = k * (tau - s.Ldot)
         tb = TripletBuilder()
         if jac:
             t, j = _grid(T, N)
             rows = 3 * t
-            cj = s.c[t, j][:, None, None]
-            tb.add(rows, L.C(t, j), np.cross(s.r[t, j], s.Fb[t, j]))
+            cj = k * s.c[t, j][:, None, None]
+            tb.add(rows, L.C(t, j), k * np.cross(s.r[t, j], s.Fb[t, j]))
             tb.add(rows, L.R(t, j), -cj * so3.skew(s.Fb[t, j]))
             rx = so3.skew(s.r[t, j])
             RT = np.swapaxes(s.Rm[t], 1, 2)
             tb.add(rows, L.F(t, j), cj * rx @ RT)
             # d Fb / d delta = R^T [f]x J_l
             tb.add(rows, L.D(t), cj * rx @ RT @ so3.skew(s.f[t, j]) @ s.Jl[t])
-            s.add_Ldot_jac(tb, 3 * np.arange(T), -1.0)
+            s.add_Ldot_jac(tb, 3 * np.arange(T), -k)
         return tb.residual(res.ravel())
 
 
 class ForceReg:
-    """L_forceReg: c_i f_i."""
+    """L_forceReg: c_i f_i, in units of the force scale."""
 
     name = "forceReg"
 
     def evaluate(self, s: FloatingState, jac: bool) -> Residual:
         m = s.model
         L = m.layout
-        res = (s.c[..., None] * s.f).ravel()
+        k = 1.0 / m.force_scale
+        res = (k * s.c[..., None] * s.f).ravel()
         tb = TripletBuilder()
         if jac:
             t, j = _grid(m.T, m.N)
             rows = 3 * (t * m.N + j)
-            tb.add(rows, L.C(t, j), s.f[t, j])
-            tb.add(rows, L.F(t, j), s.c[t, j, None, None] * np.eye(3))
+            tb.add(rows, L.C(t, j), k * s.f[t, j])
+            tb.add(rows, L.F(t, j), k * s.c[t, j, None, None] * np.eye(3))
         return tb.residual(res)
 
 
