@@ -304,3 +304,10 @@ def test_points_a_rounding_error_outside_a_face_keep_the_face_normal():
     c = Cylinder(0.02, 0.03)
     _, n, _ = c.project(np.array([[0.0, 0.0, 0.03 + 1e-17], [0.02 + 1e-18, 0.0, 0.0]]))
     assert np.allclose(n, [[0, 0, 1], [1, 0, 0]])
+
+
+def test_rpy_round_trip_at_gimbal_lock():
+    for pitch in (np.pi / 2, -np.pi / 2):
+        q = so3.from_rpy(np.array([0.4, pitch, -1.1]))
+        back = so3.from_rpy(so3.to_rpy(q))
+        assert so3.quatdist(back, q) < 1e-7

@@ -145,10 +145,14 @@ def from_rpy(rpy: np.ndarray) -> np.ndarray:
 
 
 def to_rpy(q: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`from_rpy`. At pitch +-90 degrees (gimbal lock) only roll - yaw or
+    roll + yaw is defined; roll is then taken as 0, which still reproduces the rotation."""
     m = to_matrix(q)
-    roll = np.arctan2(m[..., 2, 1], m[..., 2, 2])
     pitch = np.arcsin(np.clip(-m[..., 2, 0], -1.0, 1.0))
-    yaw = np.arctan2(m[..., 1, 0], m[..., 0, 0])
+    lock = np.abs(m[..., 2, 0]) > 1.0 - 1e-12
+    roll = np.where(lock, 0.0, np.arctan2(m[..., 2, 1], m[..., 2, 2]))
+    yaw = np.where(lock, np.arctan2(-m[..., 0, 1], m[..., 1, 1]),
+                   np.arctan2(m[..., 1, 0], m[..., 0, 0]))
     return np.stack([roll, pitch, yaw], axis=-1)
 
 

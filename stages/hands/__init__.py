@@ -1,0 +1,1 @@
+"""Hand models: morphology, batched kinematics, pinocchio/URDF/MJCF, reference hands."""

@@ -1,0 +1,103 @@
+"""Batched forward kinematics and Jacobians of the morphology's chains (numpy, vectorised over
+configurations), and their derivatives with respect to the morphology parameters.
+
+For finger joint i with world axis w_i and position o_i, a point p on the finger moves with
+dp/dq_i = w_i x (p - o_i); the fingertip centre moves with dp/dl_i = d_i (the world direction
+of link i) and dp/d base_pos = R_palm. For an axis parameter a_i (the unnormalised axis in the
+parent frame), the rotation exp(q_i a_i/|a_i|) changes by a world rotation vector
+J_l(q_i u_i) q_i (I - u_i u_i^T)/|a_i| da_i (u_i the unit axis), which moves every point beyond
+joint i about o_i.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stages.geometry import so3
+from stages.hands.morphology import Finger, Hand
+
+EX = np.array([1.0, 0.0, 0.0])
+
+
+def rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rotation matrices exp(angle * axis) for a unit axis (3,) and angles (B,)."""
+    return so3.to_matrix(so3.from_axis_angle(axis, angle))
+
+
+@dataclass
+class ChainState:
+    """Frames of one finger for a batch of configurations (palm frame)."""
+
+    R: np.ndarray  # (B, k, 3, 3) orientation of link i
+    o: np.ndarray  # (B, k, 3) position of joint i
+    w: np.ndarray  # (B, k, 3) axis of joint i (palm frame)
+    tip: np.ndarray  # (B, 3) fingertip centre
+    R_tip: np.ndarray  # (B, 3, 3) orientation of the last link
+
+
+def finger_fk(f: Finger, q: np.ndarray) -> ChainState:
+    """Forward kinematics of one finger; q (B, k)."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    B, k = q.shape
+    R = np.empty((B, k, 3, 3))
+    o = np.empty((B, k, 3))
+    w = np.empty((B, k, 3))
+    R_prev = np.broadcast_to(so3.to_matrix(f.base_quat), (B, 3, 3))
+    p = np.broadcast_to(f.base_pos, (B, 3)).copy()
+    for i in range(k):
+        if i > 0:
+            p = p + f.lengths[i - 1] * R_prev[:, :, 0]
+        o[:, i] = p
+        w[:, i] = R_prev @ f.axes[i]
+        R_prev = R_prev @ rotation(f.axes[i], q[:, i])
+        R[:, i] = R_prev
+    tip = p + f.lengths[-1] * R_prev[:, :, 0]
+    return ChainState(R, o, w, tip, R_prev)
+
+
+def point_jacobian(state: ChainState, points: np.ndarray) -> np.ndarray:
+    """d point / dq (B, 3, k) for points (B, 3) rigidly attached to the last link."""
+    return np.cross(state.w, points[:, None, :] - state.o).transpose(0, 2, 1)
+
+
+def hand_fk(hand: Hand, q: np.ndarray) -> np.ndarray:
+    """Fingertip centres (B, n_fingers, 3) in the palm frame; q (B, nq)."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    return np.stack([finger_fk(f, q[:, s]).tip for f, s in zip(hand.fingers, hand.q_slices())],
+                    axis=1)
+
+
+def tip_point(state: ChainState, offset_local: np.ndarray) -> np.ndarray:
+    """A point on the fingertip given in the last link's frame (B, 3) -> palm frame."""
+    return state.tip + np.einsum("bij,bj->bi", state.R_tip, offset_local)
+
+
+def morphology_jacobians(f: Finger, q: np.ndarray, axes_raw: np.ndarray | None = None
+                         ) -> dict[str, np.ndarray]:
+    """Derivatives of the fingertip centre (palm frame) with respect to the morphology:
+    ``lengths`` (B, 3, k), ``base_pos`` (B, 3, 3), ``axes`` (B, 3, k, 3) with respect to the
+    unnormalised axis vectors ``axes_raw`` (default: the unit axes themselves)."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    s = finger_fk(f, q)
+    B, k = q.shape
+    # link directions: link i runs along the x axis of link frame i
+    d_len = s.R[:, :, :, 0].transpose(0, 2, 1)  # (B, 3, k)
+    d_base = np.broadcast_to(np.eye(3), (B, 3, 3)).copy()
+    raw = f.axes if axes_raw is None else np.asarray(axes_raw, dtype=float)
+    d_axes = np.zeros((B, 3, k, 3))
+    R_base = so3.to_matrix(f.base_quat)
+    for i in range(k):
+        a = raw[i]
+        na = np.linalg.norm(a)
+        u = a / na
+        du_da = (np.eye(3) - np.outer(u, u)) / na  # d unit axis / d raw axis
+        # rotation exp(q u): perturbing u by du rotates (in the parent frame) by
+        # J_l(q u) q du; in the palm frame by R_parent of that
+        Jl = so3.left_jacobian(q[:, i, None] * u)  # (B, 3, 3)
+        R_parent = s.R[:, i - 1] if i > 0 else np.broadcast_to(R_base, (B, 3, 3))
+        omega = R_parent @ Jl @ (q[:, i, None, None] * du_da)  # (B, 3, 3): d rotvec / da
+        lever = s.tip - s.o[:, i]
+        # d tip = omega_vec x lever for each column of omega
+        d_axes[:, :, i, :] = -np.einsum("bij,bjk->bik", so3.skew(lever), omega)
+    return {"lengths": d_len, "base_pos": d_base, "axes": d_axes}

@@ -1,0 +1,95 @@
+"""Hand kinematics: Karlsruhe against 002's closed form, Jacobians against finite differences."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+from pipeline.paths import CONF_DIR
+from stages.geometry import so3
+from stages.hands.kinematics import (finger_fk, hand_fk, morphology_jacobians,
+                                     point_jacobian, tip_point)
+from stages.hands.morphology import Finger, Hand, random_hand
+
+rng = np.random.default_rng(3)
+
+
+def load_hand(name: str) -> Hand:
+    return Hand.from_dict(OmegaConf.to_container(OmegaConf.load(CONF_DIR / "hand" /
+                                                                f"{name}.yaml")))
+
+
+def eq_5_3(q: np.ndarray, l1=0.020, l2=0.055, l3=0.054) -> np.ndarray:
+    """002 eq. 5.3: the end of link three in the finger's base frame."""
+    c1, s1 = np.cos(q[:, 0]), np.sin(q[:, 0])
+    c2, s2 = np.cos(q[:, 1]), np.sin(q[:, 1])
+    c23, s23 = np.cos(q[:, 1] + q[:, 2]), np.sin(q[:, 1] + q[:, 2])
+    reach = l3 * c23 + l2 * c2 + l1
+    return np.stack([c1 * reach, s1 * reach, l3 * s23 + l2 * s2], axis=1)
+
+
+def test_karlsruhe_finger_matches_002_closed_form():
+    hand = load_hand("karlsruhe")
+    assert hand.nq == 9 and len(hand.fingers) == 3
+    q = rng.uniform(-np.pi / 2, np.pi / 2, size=(200, 9))
+    tips = hand_fk(hand, q)
+    for j, (f, s) in enumerate(zip(hand.fingers, hand.q_slices())):
+        want = f.base_pos + eq_5_3(q[:, s]) @ so3.to_matrix(f.base_quat).T
+        assert np.abs(tips[:, j] - want).max() < 1e-9
+    # the three fingers are one finger turned by 120 degrees about z of the hand frame
+    Rz = so3.to_matrix(so3.from_axis_angle(np.array([0, 0, 1.0]), -2 * np.pi / 3))
+    same = np.tile(q[:, :3], (1, 3))
+    t = hand_fk(hand, same)
+    assert np.allclose(t[:, 1], t[:, 0] @ Rz.T, atol=1e-7)
+
+
+def test_point_jacobian_matches_finite_differences():
+    hand = random_hand(rng, 3)
+    for f in hand.fingers:
+        q = rng.uniform(-1.5, 1.5, size=(5, f.dof))
+        offset = rng.normal(size=(5, 3)) * f.tip_radius
+        s = finger_fk(f, q)
+        J = point_jacobian(s, tip_point(s, offset))
+        h = 1e-6
+        for i in range(f.dof):
+            e = np.zeros(f.dof)
+            e[i] = h
+            sp, sm = finger_fk(f, q + e), finger_fk(f, q - e)
+            fd = (tip_point(sp, offset) - tip_point(sm, offset)) / (2 * h)
+            assert np.abs(J[:, :, i] - fd).max() <= 1e-6 * max(np.abs(fd).max(), 1e-3)
+
+
+def _finger_with(f: Finger, **kw) -> Finger:
+    d = dict(name=f.name, base_pos=f.base_pos, base_quat=f.base_quat, axes=f.axes,
+             lengths=f.lengths, q_min=f.q_min, q_max=f.q_max, tau_max=f.tau_max)
+    d.update(kw)
+    return Finger(**d)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_morphology_jacobians_match_finite_differences(seed):
+    r = np.random.default_rng(seed)
+    f = random_hand(r, 1, dofs=[4]).fingers[0]
+    raw = f.axes * r.uniform(0.5, 2.0, size=(4, 1))  # unnormalised axis parameters
+    q = r.uniform(-1.5, 1.5, size=(4, 4))
+    J = morphology_jacobians(f, q, axes_raw=raw)
+    h = 1e-6
+    for i in range(4):
+        e = np.zeros(4)
+        e[i] = h
+        fd = (finger_fk(_finger_with(f, lengths=f.lengths + e), q).tip
+              - finger_fk(_finger_with(f, lengths=f.lengths - e), q).tip) / (2 * h)
+        assert np.allclose(J["lengths"][:, :, i], fd, atol=1e-8)
+        for c in range(3):
+            d = np.zeros((4, 3))
+            d[i, c] = h
+            fd = (finger_fk(_finger_with(f, axes=raw + d), q).tip
+                  - finger_fk(_finger_with(f, axes=raw - d), q).tip) / (2 * h)
+            err = np.abs(J["axes"][:, :, i, c] - fd).max()
+            assert err <= 1e-6 * max(np.abs(fd).max(), 1e-3), err
+    for c in range(3):
+        d = np.zeros(3)
+        d[c] = h
+        fd = (finger_fk(_finger_with(f, base_pos=f.base_pos + d), q).tip
+              - finger_fk(_finger_with(f, base_pos=f.base_pos - d), q).tip) / (2 * h)
+        assert np.allclose(J["base_pos"][:, :, c], fd, atol=1e-8)
