@@ -1,0 +1,76 @@
+"""URDF and MJCF of reference and random hands load in pinocchio and MuJoCo and reproduce the
+fingertip positions of our kinematics."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stages.hands.export import to_mjcf, to_urdf
+from stages.hands.kinematics import hand_fk
+from stages.hands.morphology import random_hand
+from tests.test_hand_kinematics import load_hand
+
+HANDS = [("karlsruhe", None)] + [(f"random{s}", s) for s in range(3)]
+
+
+def make(name, seed):
+    return load_hand(name) if seed is None else random_hand(np.random.default_rng(seed), 3)
+
+
+def random_q(hand, rng, n):
+    lo, hi = hand.q_min, hand.q_max
+    return lo + (hi - lo) * rng.uniform(size=(n, hand.nq))
+
+
+@pytest.mark.parametrize("name,seed", HANDS, ids=[h[0] for h in HANDS])
+def test_pinocchio_reproduces_fingertips_from_urdf_and_mjcf(tmp_path, name, seed):
+    import pinocchio as pin
+
+    hand = make(name, seed)
+    urdf, mjcf = tmp_path / "hand.urdf", tmp_path / "hand.xml"
+    urdf.write_text(to_urdf(hand))
+    mjcf.write_text(to_mjcf(hand))
+    rng = np.random.default_rng(7)
+    Q = random_q(hand, rng, 20)
+    want = hand_fk(hand, Q)
+    for model in (pin.buildModelFromUrdf(str(urdf)), pin.buildModelFromMJCF(str(mjcf))):
+        data = model.createData()
+        idx = [model.joints[model.getJointId(f"{f.name}_j{i}")].idx_q
+               for f in hand.fingers for i in range(f.dof)]
+        assert model.nq == hand.nq
+        for k in range(len(Q)):
+            q = np.zeros(model.nq)
+            q[idx] = Q[k]
+            pin.forwardKinematics(model, data, q)
+            pin.updateFramePlacements(model, data)
+            for j, f in enumerate(hand.fingers):
+                if model.existFrame(f"{f.name}_tip"):
+                    p = data.oMf[model.getFrameId(f"{f.name}_tip")].translation
+                else:  # MJCF: the last link's frame, tip at (l, 0, 0)
+                    M = data.oMf[model.getFrameId(f"{f.name}_link{f.dof - 1}")]
+                    p = M.act(np.array([f.lengths[-1], 0.0, 0.0]))
+                assert np.linalg.norm(p - want[k, j]) < 1e-6
+
+
+@pytest.mark.parametrize("name,seed", HANDS, ids=[h[0] for h in HANDS])
+def test_mujoco_reproduces_fingertips_from_urdf_and_mjcf(tmp_path, name, seed):
+    import mujoco
+
+    hand = make(name, seed)
+    rng = np.random.default_rng(8)
+    Q = random_q(hand, rng, 20)
+    want = hand_fk(hand, Q)
+    (tmp_path / "hand.urdf").write_text(to_urdf(hand))
+    for model in (mujoco.MjModel.from_xml_string(to_mjcf(hand)),
+                  mujoco.MjModel.from_xml_path(str(tmp_path / "hand.urdf"))):
+        data = mujoco.MjData(model)
+        adr = [model.joint(f"{f.name}_j{i}").qposadr[0] for f in hand.fingers
+               for i in range(f.dof)]
+        for k in range(len(Q)):
+            data.qpos[:] = 0
+            data.qpos[adr] = Q[k]
+            mujoco.mj_kinematics(model, data)
+            for j, f in enumerate(hand.fingers):
+                body = data.body(f"{f.name}_link{f.dof - 1}")
+                p = body.xpos + body.xmat.reshape(3, 3) @ np.array([f.lengths[-1], 0, 0])
+                assert np.linalg.norm(p - want[k, j]) < 1e-6
