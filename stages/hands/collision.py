@@ -1,0 +1,106 @@
+"""Distances and penetrations through coal, with one sign convention: ``penetration`` is
+positive when two bodies overlap (the depth), negative when apart (minus the distance), as
+the smooth penalty g(x) of 000 takes it.
+
+Bodies are convex: capsule links, sphere tips, boxes, half-spaces (ground, table) and the
+convex hull of a mesh or of a non-primitive analytic shape (coal's penetration depth between
+non-convex BVH meshes is not meaningful, so meshes enter as hulls).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from stages.geometry import so3
+
+_X_FROM_Z = so3.to_matrix(so3.from_axis_angle(np.array([0.0, 1.0, 0.0]), np.pi / 2))
+
+
+@dataclass
+class Contact:
+    penetration: float  # > 0: overlapping by this depth; < 0: apart by -penetration
+    point1: np.ndarray  # witness on body 1 (world)
+    point2: np.ndarray  # witness on body 2 (world)
+    normal: np.ndarray  # unit, from body 1 towards body 2
+
+
+def transform(R: np.ndarray, p: np.ndarray) -> Any:
+    import coal
+
+    T = coal.Transform3s()
+    T.setRotation(np.asarray(R, dtype=float))
+    T.setTranslation(np.asarray(p, dtype=float))
+    return T
+
+
+def capsule_x(radius: float, length: float) -> tuple[Any, np.ndarray, np.ndarray]:
+    """A capsule from (0,0,0) to (length,0,0) of a link frame: (geometry, R, p) in that frame."""
+    import coal
+
+    return coal.Capsule(radius, length), _X_FROM_Z, np.array([0.5 * length, 0.0, 0.0])
+
+
+def sphere(radius: float) -> Any:
+    import coal
+
+    return coal.Sphere(radius)
+
+
+def box(half_extents: Sequence[float]) -> Any:
+    import coal
+
+    return coal.Box(*(2.0 * np.asarray(half_extents, dtype=float)))
+
+
+def halfspace(normal: Sequence[float], offset: float) -> Any:
+    """The solid {x : n . x <= offset} (a table top at height h: n = +z, offset = h)."""
+    import coal
+
+    n = np.asarray(normal, dtype=float)
+    return coal.Halfspace(n / np.linalg.norm(n), float(offset))
+
+
+def convex_hull(points: np.ndarray) -> Any:
+    import coal
+
+    vec = coal.StdVec_Vec3s()
+    for v in np.asarray(points, dtype=float):
+        vec.append(v)
+    return coal.Convex.convexHull(vec, False, None)  # Qhull, through coal
+
+
+def object_geometry(shape: Any) -> Any:
+    """coal geometry of an object shape in its object frame."""
+    import coal
+
+    kind = getattr(shape, "kind", "")
+    if kind == "sphere":
+        return coal.Sphere(shape.radius)
+    if kind == "box":
+        return box(shape.half_extents)
+    if kind == "capsule":
+        return coal.Capsule(shape.radius, 2 * shape.half_height)
+    if kind == "cylinder":
+        return coal.Cylinder(shape.radius, 2 * shape.half_height)
+    if kind == "ellipsoid":
+        return coal.Ellipsoid(*shape.semi_axes)
+    from stages.viz.scene import surface_mesh
+
+    verts, _ = surface_mesh(shape, 24)  # meshes and the egg: their convex hull
+    return convex_hull(verts)
+
+
+def query(g1: Any, T1: Any, g2: Any, T2: Any) -> Contact:
+    import coal
+
+    req = coal.DistanceRequest()
+    req.enable_signed_distance = True
+    res = coal.DistanceResult()
+    d = coal.distance(g1, T1, g2, T2, req, res)
+    n = np.asarray(res.normal, dtype=float)
+    nn = np.linalg.norm(n)
+    return Contact(-float(d), np.asarray(res.getNearestPoint1(), dtype=float).copy(),
+                   np.asarray(res.getNearestPoint2(), dtype=float).copy(),
+                   n / nn if nn > 0 else n)

@@ -1,0 +1,99 @@
+"""Penetration (positive when overlapping) against closed forms, separated and overlapping."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stages.geometry import so3
+from stages.geometry.shapes import Box
+from stages.hands import collision as col
+
+I3 = np.eye(3)
+
+
+def seg_seg_distance(a0, a1, b0, b1, n=20001):
+    """Reference by dense sampling plus local refinement (segments are short here)."""
+    s = np.linspace(0, 1, n)
+    A = a0 + s[:, None] * (a1 - a0)
+    # closest point on segment b for each sample of a (closed form for point-segment)
+    d = b1 - b0
+    t = np.clip(((A - b0) @ d) / (d @ d), 0, 1)
+    B = b0 + t[:, None] * d
+    return np.linalg.norm(A - B, axis=1).min()
+
+
+@pytest.mark.parametrize("offset", [0.05, 0.015, 0.004])
+def test_capsule_capsule_crossed(offset):
+    r1, r2, L = 0.01, 0.008, 0.08
+    g1, R1, p1 = col.capsule_x(r1, L)
+    g2, R2, p2 = col.capsule_x(r2, L)
+    # capsule 2 along y, crossing above capsule 1's middle at height `offset`
+    Rz = so3.to_matrix(so3.from_axis_angle(np.array([0, 0, 1.0]), np.pi / 2))
+    base2 = np.array([0.04, -0.04, offset])
+    c = col.query(g1, col.transform(R1, p1), g2, col.transform(Rz @ R2, base2 + Rz @ p2))
+    assert c.penetration == pytest.approx(r1 + r2 - offset, abs=1e-6)
+    assert np.allclose(np.abs(c.normal), [0, 0, 1], atol=1e-6)
+
+
+@pytest.mark.parametrize("gap", [0.03, -0.005])
+def test_capsule_capsule_parallel_offset_ends(gap):
+    r, L = 0.01, 0.05
+    g, R, p = col.capsule_x(r, L)
+    # second capsule starts beyond the first's end, along the same line
+    base2 = np.array([L + 2 * r + gap, 0.0, 0.0])
+    c = col.query(g, col.transform(R, p), g, col.transform(R, base2 + p))
+    assert c.penetration == pytest.approx(-gap, abs=1e-6)
+
+
+@pytest.mark.parametrize("z", [0.05, 0.012])
+def test_capsule_sphere(z):
+    r, L, rs = 0.01, 0.06, 0.005
+    g, R, p = col.capsule_x(r, L)
+    centre = np.array([0.02, 0.0, z])
+    c = col.query(g, col.transform(R, p), col.sphere(rs), col.transform(I3, centre))
+    assert c.penetration == pytest.approx(r + rs - z, abs=1e-6)
+    assert np.allclose(c.point2, centre - np.array([0, 0, rs]), atol=1e-6)
+
+
+@pytest.mark.parametrize("z", [0.06, 0.035])
+def test_capsule_box(z):
+    """A capsule lying flat above a box: the gap is z - r - the box's half height."""
+    r, L = 0.01, 0.04
+    g, R, p = col.capsule_x(r, L)
+    h = np.array([0.05, 0.05, 0.03])
+    c = col.query(col.box(h), col.transform(I3, np.zeros(3)), g,
+                  col.transform(R, np.array([-0.02, 0.0, z]) + p))
+    assert c.penetration == pytest.approx(h[2] + r - z, abs=1e-6)
+
+
+@pytest.mark.parametrize("z", [0.03, 0.004])
+def test_capsule_plane(z):
+    """A tilted capsule over the table plane z = 0.01: its lowest point is at
+    z_end - r with z_end the lower end of its segment."""
+    r, L = 0.008, 0.05
+    g, R, p = col.capsule_x(r, L)
+    tilt = so3.to_matrix(so3.from_axis_angle(np.array([0, 1.0, 0]), np.radians(30)))
+    base = np.array([0.0, 0.0, z])
+    Rw = tilt @ R
+    ends = base[:, None] + tilt @ np.array([[0, 0, 0], [L, 0, 0]]).T
+    lowest = ends[2].min() - r
+    c = col.query(col.halfspace([0, 0, 1], 0.01), col.transform(I3, np.zeros(3)), g,
+                  col.transform(Rw, base + tilt @ p))
+    assert c.penetration == pytest.approx(0.01 - lowest, abs=1e-6)
+
+
+@pytest.mark.parametrize("centre", [[0.06, 0.0, 0.0], [0.02, 0.01, 0.0],
+                                    [0.05, 0.04, 0.035]])
+def test_sphere_against_a_mesh_hull(centre):
+    """The hull of a box-shaped triangle mesh against a sphere: the box's closed form."""
+    import open3d as o3d
+
+    h = np.array([0.03, 0.02, 0.025])
+    mesh = o3d.geometry.TriangleMesh.create_box(*(2 * h))
+    verts = np.asarray(mesh.vertices) - h
+    hull = col.convex_hull(verts)
+    rs = 0.01
+    c = col.query(hull, col.transform(I3, np.zeros(3)), col.sphere(rs),
+                  col.transform(I3, np.asarray(centre, dtype=float)))
+    sd = Box(h).signed_distance(np.asarray([centre], dtype=float))[0]
+    assert c.penetration == pytest.approx(rs - sd, abs=1e-6)
