@@ -1,0 +1,147 @@
+"""The hand analyses of 003 (Santos hand): optimisation-based inverse kinematics, joint
+torques tau = sum_k J_k^T F_k, and fingertip reach envelopes.
+
+003_8709bef79e5a823a.txt: "Find q minimising f_d = sum_i w_i |q_i - q_i^N| subject to
+q^L <= q <= q^U and ||p - x^P|| = 0"; "tau = sum_k J_k T_k F_k".
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from stages.hands.kinematics import finger_fk, point_jacobian, tip_point
+from stages.hands.morphology import Finger, Hand
+
+#: a target counts as reached within this distance (m)
+REACH_TOL = 1e-4
+
+
+@dataclass
+class IKResult:
+    q: np.ndarray
+    reachable: bool
+    distance: float  # left between the fingertip and the target (m)
+    objective: float  # sum w |q - q_nominal| at q
+
+
+def _tip(f: Finger, q: np.ndarray, offset: np.ndarray | None) -> np.ndarray:
+    s = finger_fk(f, q[None])
+    return (tip_point(s, offset[None]) if offset is not None else s.tip)[0]
+
+
+def _tip_jac(f: Finger, q: np.ndarray, offset: np.ndarray | None) -> np.ndarray:
+    s = finger_fk(f, q[None])
+    p = tip_point(s, offset[None]) if offset is not None else s.tip
+    return point_jacobian(s, p)[0]
+
+
+def inverse_kinematics(f: Finger, target: Sequence[float], q_nominal: np.ndarray | None = None,
+                       weights: np.ndarray | None = None, q0: np.ndarray | None = None,
+                       offset: np.ndarray | None = None, starts: int = 8, seed: int = 0
+                       ) -> IKResult:
+    """The posture nearest to ``q_nominal`` (weighted L1) with the fingertip centre (or the
+    fingertip point ``offset``, last-link frame) on ``target``, inside the joint limits.
+
+    First the reach: bounded least squares on the tip error from the nominal posture, ``q0``
+    and seeded random starts; if none comes within REACH_TOL the target is unreachable and
+    the distance left is returned. Otherwise SLSQP minimises the weighted L1 distance to the
+    nominal posture (|x| smoothed as sqrt(x^2 + 1e-10)) with the tip held on the target, from
+    every start that reached (the objective has local minima), and the best wins.
+    """
+    from scipy.optimize import least_squares, minimize
+
+    target = np.asarray(target, dtype=float)
+    lo, hi = f.q_min, f.q_max
+    qn = np.clip(np.zeros(f.dof) if q_nominal is None else np.asarray(q_nominal, float), lo, hi)
+    w = np.ones(f.dof) if weights is None else np.asarray(weights, dtype=float)
+    rng = np.random.default_rng(seed)
+    cands = [qn] + ([np.clip(q0, lo, hi)] if q0 is not None else [])
+    cands += [lo + (hi - lo) * rng.uniform(size=f.dof) for _ in range(starts)]
+    reached = []
+    best = None
+    for c in cands:
+        r = least_squares(lambda q: _tip(f, q, offset) - target, c,
+                          jac=lambda q: _tip_jac(f, q, offset), bounds=(lo, hi),
+                          xtol=1e-14, ftol=1e-14, gtol=1e-14)
+        d = float(np.linalg.norm(r.fun))
+        if best is None or d < best[1]:
+            best = (r.x, d)
+        if d <= REACH_TOL:
+            reached.append(r.x)
+
+    def obj(q: np.ndarray) -> float:
+        return float(np.sum(w * np.sqrt((q - qn) ** 2 + 1e-10)))
+
+    if not reached:
+        return IKResult(best[0], False, best[1], obj(best[0]))
+    # the weighted L1 objective has local minima: refine from every posture that reaches
+    out = None
+    for q_start in reached:
+        res = minimize(obj, q_start,
+                       jac=lambda q: w * (q - qn) / np.sqrt((q - qn) ** 2 + 1e-10),
+                       method="SLSQP", bounds=list(zip(lo, hi)),
+                       constraints=[{"type": "eq",
+                                     "fun": lambda q: _tip(f, q, offset) - target,
+                                     "jac": lambda q: _tip_jac(f, q, offset)}],
+                       options={"maxiter": 200, "ftol": 1e-12})
+        for q in (np.clip(res.x, lo, hi), q_start):
+            d = float(np.linalg.norm(_tip(f, q, offset) - target))
+            if d <= REACH_TOL and (out is None or obj(q) < out.objective):
+                out = IKResult(q, True, d, obj(q))
+    return out
+
+
+def joint_torques(hand: Hand, q: np.ndarray, forces: np.ndarray,
+                  offsets: np.ndarray | None = None) -> np.ndarray:
+    """tau = sum_k J_k^T F_k: the joint torques (B, nq) that balance the forces F_k (B,
+    n_fingers, 3; palm frame) which the fingertips apply at their centres (or at ``offsets``,
+    last-link frames)."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    F = np.asarray(forces, dtype=float).reshape(len(q), len(hand.fingers), 3)
+    tau = np.zeros((len(q), hand.nq))
+    for j, (f, s) in enumerate(zip(hand.fingers, hand.q_slices())):
+        st = finger_fk(f, q[:, s])
+        p = tip_point(st, offsets[:, j]) if offsets is not None else st.tip
+        tau[:, s] = np.einsum("bak,ba->bk", point_jacobian(st, p), F[:, j])
+    return tau
+
+
+@dataclass
+class Envelope:
+    points: np.ndarray  # (n, 3) sampled fingertip centres (palm frame)
+    volume: float  # convex-hull volume (m^3)
+
+
+def reach_envelope(f: Finger, samples: int = 20000, seed: int = 0) -> Envelope:
+    """The fingertip's workspace: uniform samples of the joint box, and their hull volume."""
+    from scipy.spatial import ConvexHull
+
+    rng = np.random.default_rng(seed)
+    q = f.q_min + (f.q_max - f.q_min) * rng.uniform(size=(samples, f.dof))
+    pts = finger_fk(f, q).tip
+    return Envelope(pts, float(ConvexHull(pts).volume))
+
+
+def save_envelope(env: Envelope, ply: Path, png: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import open3d as o3d
+
+    pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(env.points))
+    o3d.io.write_point_cloud(str(ply), pc)
+    fig = plt.figure(figsize=(9, 4))
+    for k, (a, b) in enumerate(((0, 1), (1, 2))):
+        ax = fig.add_subplot(1, 2, k + 1)
+        ax.scatter(1e3 * env.points[:, a], 1e3 * env.points[:, b], s=0.3, alpha=0.3)
+        ax.set_xlabel("xyz"[a] + " (mm)")
+        ax.set_ylabel("xyz"[b] + " (mm)")
+        ax.set_aspect("equal")
+    fig.suptitle(f"{title}: reach envelope, hull volume {env.volume * 1e6:.1f} cm^3")
+    fig.tight_layout()
+    fig.savefig(png, dpi=90)
+    plt.close(fig)
