@@ -10,7 +10,13 @@ from stages.hands.kinematics import hand_fk
 from stages.hands.morphology import random_hand
 from tests.test_hand_kinematics import load_hand
 
-HANDS = [("karlsruhe", None)] + [(f"random{s}", s) for s in range(3)]
+HANDS = [("karlsruhe", None), ("dlr2", None), ("human", None)] + [
+    (f"random{s}", s) for s in range(3)]
+
+
+def joint_angles(hand, Q):
+    return np.concatenate([f.joint_angles(Q[:, s]) for f, s in zip(hand.fingers,
+                                                                   hand.q_slices())], axis=1)
 
 
 def make(name, seed):
@@ -36,18 +42,19 @@ def test_pinocchio_reproduces_fingertips_from_urdf_and_mjcf(tmp_path, name, seed
     for model in (pin.buildModelFromUrdf(str(urdf)), pin.buildModelFromMJCF(str(mjcf))):
         data = model.createData()
         idx = [model.joints[model.getJointId(f"{f.name}_j{i}")].idx_q
-               for f in hand.fingers for i in range(f.dof)]
-        assert model.nq == hand.nq
+               for f in hand.fingers for i in range(f.joints)]
+        assert model.nq == sum(f.joints for f in hand.fingers)
+        angles = joint_angles(hand, Q)
         for k in range(len(Q)):
             q = np.zeros(model.nq)
-            q[idx] = Q[k]
+            q[idx] = angles[k]
             pin.forwardKinematics(model, data, q)
             pin.updateFramePlacements(model, data)
             for j, f in enumerate(hand.fingers):
                 if model.existFrame(f"{f.name}_tip"):
                     p = data.oMf[model.getFrameId(f"{f.name}_tip")].translation
                 else:  # MJCF: the last link's frame, tip at (l, 0, 0)
-                    M = data.oMf[model.getFrameId(f"{f.name}_link{f.dof - 1}")]
+                    M = data.oMf[model.getFrameId(f"{f.name}_link{f.joints - 1}")]
                     p = M.act(np.array([f.lengths[-1], 0.0, 0.0]))
                 assert np.linalg.norm(p - want[k, j]) < 1e-6
 
@@ -65,12 +72,13 @@ def test_mujoco_reproduces_fingertips_from_urdf_and_mjcf(tmp_path, name, seed):
                   mujoco.MjModel.from_xml_path(str(tmp_path / "hand.urdf"))):
         data = mujoco.MjData(model)
         adr = [model.joint(f"{f.name}_j{i}").qposadr[0] for f in hand.fingers
-               for i in range(f.dof)]
+               for i in range(f.joints)]
+        angles = joint_angles(hand, Q)
         for k in range(len(Q)):
             data.qpos[:] = 0
-            data.qpos[adr] = Q[k]
+            data.qpos[adr] = angles[k]
             mujoco.mj_kinematics(model, data)
             for j, f in enumerate(hand.fingers):
-                body = data.body(f"{f.name}_link{f.dof - 1}")
+                body = data.body(f"{f.name}_link{f.joints - 1}")
                 p = body.xpos + body.xmat.reshape(3, 3) @ np.array([f.lengths[-1], 0, 0])
                 assert np.linalg.norm(p - want[k, j]) < 1e-6

@@ -15,8 +15,9 @@ rng = np.random.default_rng(3)
 
 
 def load_hand(name: str) -> Hand:
-    return Hand.from_dict(OmegaConf.to_container(OmegaConf.load(CONF_DIR / "hand" /
-                                                                f"{name}.yaml")))
+    from stages.hands.reference import load
+
+    return load(OmegaConf.to_container(OmegaConf.load(CONF_DIR / "hand" / f"{name}.yaml")))
 
 
 def eq_5_3(q: np.ndarray, l1=0.020, l2=0.055, l3=0.054) -> np.ndarray:
@@ -93,3 +94,66 @@ def test_morphology_jacobians_match_finite_differences(seed):
         fd = (finger_fk(_finger_with(f, base_pos=f.base_pos + d), q).tip
               - finger_fk(_finger_with(f, base_pos=f.base_pos - d), q).tip) / (2 * h)
         assert np.allclose(J["base_pos"][:, :, c], fd, atol=1e-8)
+
+
+def dh_product(rows: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """The textbook D-H chain T = prod Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i); tip position."""
+    T = np.eye(4)
+    for (th0, d, a, al), qi in zip(rows, q):
+        th = th0 + qi
+        ct, st, ca, sa = np.cos(th), np.sin(th), np.cos(al), np.sin(al)
+        T = T @ np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
+                          [0, sa, ca, d], [0, 0, 0, 1]])
+    return T[:3, 3]
+
+
+def test_human_digits_are_003s_dh_chains():
+    from stages.hands.reference import human_hand
+
+    cfg = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "hand" / "human.yaml"))
+    hand = human_hand(cfg)
+    assert [f.name for f in hand.fingers] == ["thumb", "index", "middle", "ring", "small"]
+    HL = cfg["hand_length"]
+    index = hand.fingers[1]
+    seg = np.asarray(cfg["digits"]["index"]["segments"]) * HL
+    rows = np.stack([np.radians(cfg["dh"]["theta_offset_deg"]), np.zeros(5),
+                     [0, seg[0], 0, seg[1], seg[2] + seg[3]],
+                     np.radians(cfg["dh"]["alpha_deg"])], axis=1)
+    q = index.q_min + (index.q_max - index.q_min) * rng.uniform(size=(50, 5))
+    ours = finger_fk(index, q).tip - index.base_pos
+    want = np.stack([dh_product(rows, qk) for qk in q])
+    assert np.abs(ours - want).max() < 1e-12
+    assert np.allclose(np.degrees(index.q_max), [60, 35, 60, 55, 80])
+    # scaling with the hand length
+    big = human_hand({**cfg, "hand_length": 2 * HL, "hand_breadth": 2 * cfg["hand_breadth"]})
+    assert np.allclose(finger_fk(big.fingers[1], q).tip, 2 * finger_fk(index, q).tip)
+
+
+def test_dlr_hand_couples_medial_and_distal_joints():
+    hand = load_hand("dlr2")
+    assert len(hand.fingers) == 4 and hand.nq == 12
+    f = hand.fingers[1]
+    assert f.joints == 4 and f.dof == 3
+    q = rng.uniform(-0.3, 1.0, size=(6, 3))
+    ang = f.joint_angles(q)
+    assert np.allclose(ang[:, 2], ang[:, 3])
+    s = finger_fk(f, q)
+    J = point_jacobian(s, s.tip, f)
+    h = 1e-6
+    for i in range(3):
+        e = np.zeros(3)
+        e[i] = h
+        fd = (finger_fk(f, q + e).tip - finger_fk(f, q - e).tip) / (2 * h)
+        assert np.allclose(J[:, :, i], fd, atol=1e-8)
+    reach = np.linalg.norm(finger_fk(f, np.zeros((1, 3))).tip - f.base_pos)
+    assert reach == pytest.approx(0.155)
+
+
+def test_human_index_reach_envelope(tmp_path):
+    from stages.hands.analysis import reach_envelope, save_envelope
+
+    index = load_hand("human").fingers[1]
+    env = reach_envelope(index, samples=20000, seed=0)
+    assert 1e-5 < env.volume < 4 / 3 * np.pi * index.lengths.sum() ** 3
+    save_envelope(env, tmp_path / "index.ply", tmp_path / "index.png", "human index")
+    assert (tmp_path / "index.png").stat().st_size > 1000

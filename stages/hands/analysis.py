@@ -35,7 +35,7 @@ def _tip(f: Finger, q: np.ndarray, offset: np.ndarray | None) -> np.ndarray:
 def _tip_jac(f: Finger, q: np.ndarray, offset: np.ndarray | None) -> np.ndarray:
     s = finger_fk(f, q[None])
     p = tip_point(s, offset[None]) if offset is not None else s.tip
-    return point_jacobian(s, p)[0]
+    return point_jacobian(s, p, f)[0]
 
 
 def inverse_kinematics(f: Finger, target: Sequence[float], q_nominal: np.ndarray | None = None,
@@ -105,7 +105,7 @@ def joint_torques(hand: Hand, q: np.ndarray, forces: np.ndarray,
     for j, (f, s) in enumerate(zip(hand.fingers, hand.q_slices())):
         st = finger_fk(f, q[:, s])
         p = tip_point(st, offsets[:, j]) if offsets is not None else st.tip
-        tau[:, s] = np.einsum("bak,ba->bk", point_jacobian(st, p), F[:, j])
+        tau[:, s] = np.einsum("bak,ba->bk", point_jacobian(st, p, f), F[:, j])
     return tau
 
 

@@ -33,7 +33,18 @@ def link_inertia(length: float, radius: float, density: float
 
 
 def joint_names(hand: Hand) -> list[str]:
-    return [f"{f.name}_j{i}" for f in hand.fingers for i in range(f.dof)]
+    return [f"{f.name}_j{i}" for f in hand.fingers for i in range(f.joints)]
+
+
+def _joint_limits(f, i: int) -> tuple[float, float]:
+    a, b = f.q_min[f.source[i]] * f.ratio[i], f.q_max[f.source[i]] * f.ratio[i]
+    return (min(a, b), max(a, b))
+
+
+def _leader(f, i: int) -> int | None:
+    """The first joint driven by the same coordinate, if joint i follows it."""
+    first = int(np.flatnonzero(f.source == f.source[i])[0])
+    return None if first == i else first
 
 
 def tip_frames(hand: Hand) -> list[str]:
@@ -68,7 +79,7 @@ def to_urdf(hand: Hand) -> str:
           radius=f"{hand.palm_radius:.12g}", length=f"{t:.12g}")
     for f in hand.fingers:
         parent = "palm"
-        for i in range(f.dof):
+        for i in range(f.joints):
             child = f"{f.name}_link{i}"
             j = ET.SubElement(robot, "joint", name=f"{f.name}_j{i}", type="revolute")
             ET.SubElement(j, "parent", link=parent)
@@ -78,8 +89,13 @@ def to_urdf(hand: Hand) -> str:
             else:
                 ET.SubElement(j, "origin", xyz=_fmt([f.lengths[i - 1], 0, 0]), rpy="0 0 0")
             ET.SubElement(j, "axis", xyz=_fmt(f.axes[i]))
-            ET.SubElement(j, "limit", lower=f"{f.q_min[i]:.12g}", upper=f"{f.q_max[i]:.12g}",
-                          effort=f"{f.tau_max[i]:.12g}", velocity="10")
+            lo, hi = _joint_limits(f, i)
+            ET.SubElement(j, "limit", lower=f"{lo:.12g}", upper=f"{hi:.12g}",
+                          effort=f"{f.tau_max[f.source[i]]:.12g}", velocity="10")
+            lead = _leader(f, i)
+            if lead is not None:
+                ET.SubElement(j, "mimic", joint=f"{f.name}_j{lead}",
+                              multiplier=f"{f.ratio[i] / f.ratio[lead]:.12g}", offset="0")
             link = ET.SubElement(robot, "link", name=child)
             m, com, I = link_inertia(f.lengths[i], f.link_radius, hand.density)
             inertial(link, m, com, I)
@@ -110,7 +126,7 @@ def to_mjcf(hand: Hand) -> str:
                   pos=[0, 0, -0.002], density=hand.density)
     for f in hand.fingers:
         parent = palm
-        for i in range(f.dof):
+        for i in range(f.joints):
             if i == 0:
                 q = f.base_quat
                 body = parent.add_body(name=f"{f.name}_link{i}", pos=f.base_pos.tolist(),
@@ -118,9 +134,15 @@ def to_mjcf(hand: Hand) -> str:
             else:
                 body = parent.add_body(name=f"{f.name}_link{i}",
                                        pos=[float(f.lengths[i - 1]), 0.0, 0.0])
+            lo, hi = _joint_limits(f, i)
             body.add_joint(name=f"{f.name}_j{i}", type=mujoco.mjtJoint.mjJNT_HINGE,
-                           axis=f.axes[i].tolist(), range=[float(f.q_min[i]), float(f.q_max[i])],
+                           axis=f.axes[i].tolist(), range=[float(lo), float(hi)],
                            limited=mujoco.mjtLimited.mjLIMITED_TRUE)
+            lead = _leader(f, i)
+            if lead is not None:  # a coupled joint follows its leader
+                spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1=f"{f.name}_j{i}",
+                                  name2=f"{f.name}_j{lead}",
+                                  data=[0.0, float(f.ratio[i] / f.ratio[lead])] + [0.0] * 10)
             L = float(f.lengths[i])
             if L > 0:
                 body.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, L, 0, 0],

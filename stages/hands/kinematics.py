@@ -36,9 +36,11 @@ class ChainState:
     R_tip: np.ndarray  # (B, 3, 3) orientation of the last link
 
 
-def finger_fk(f: Finger, q: np.ndarray) -> ChainState:
-    """Forward kinematics of one finger; q (B, k)."""
+def finger_fk(f: Finger, q: np.ndarray, joint_angles: bool = False) -> ChainState:
+    """Forward kinematics of one finger; q (B, dof), or (B, k) joint angles."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
+    if not joint_angles:
+        q = f.joint_angles(q)
     B, k = q.shape
     R = np.empty((B, k, 3, 3))
     o = np.empty((B, k, 3))
@@ -56,9 +58,17 @@ def finger_fk(f: Finger, q: np.ndarray) -> ChainState:
     return ChainState(R, o, w, tip, R_prev)
 
 
-def point_jacobian(state: ChainState, points: np.ndarray) -> np.ndarray:
-    """d point / dq (B, 3, k) for points (B, 3) rigidly attached to the last link."""
-    return np.cross(state.w, points[:, None, :] - state.o).transpose(0, 2, 1)
+def point_jacobian(state: ChainState, points: np.ndarray, f: Finger | None = None
+                   ) -> np.ndarray:
+    """d point / dq for points (B, 3) rigidly attached to the last link: (B, 3, k) per joint,
+    or (B, 3, dof) per coordinate when the finger is given (coupled joints summed)."""
+    J = np.cross(state.w, points[:, None, :] - state.o).transpose(0, 2, 1)
+    if f is None or (f.dof == f.joints and np.all(f.ratio == 1.0)):
+        return J
+    out = np.zeros(J.shape[:2] + (f.dof,))
+    for i in range(f.joints):
+        out[:, :, f.source[i]] += f.ratio[i] * J[:, :, i]
+    return out
 
 
 def hand_fk(hand: Hand, q: np.ndarray) -> np.ndarray:
@@ -78,8 +88,8 @@ def morphology_jacobians(f: Finger, q: np.ndarray, axes_raw: np.ndarray | None =
     """Derivatives of the fingertip centre (palm frame) with respect to the morphology:
     ``lengths`` (B, 3, k), ``base_pos`` (B, 3, 3), ``axes`` (B, 3, k, 3) with respect to the
     unnormalised axis vectors ``axes_raw`` (default: the unit axes themselves)."""
-    q = np.atleast_2d(np.asarray(q, dtype=float))
-    s = finger_fk(f, q)
+    q = f.joint_angles(np.atleast_2d(np.asarray(q, dtype=float)))
+    s = finger_fk(f, q, joint_angles=True)
     B, k = q.shape
     # link directions: link i runs along the x axis of link frame i
     d_len = s.R[:, :, :, 0].transpose(0, 2, 1)  # (B, 3, k)

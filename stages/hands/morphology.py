@@ -6,6 +6,10 @@ vector in the frame of link i-1 (the finger's base frame for the first joint), a
 link i-1; link i then extends ``lengths[i]`` along its own x axis. The fingertip is a
 hemisphere of ``tip_radius`` centred at the end of the last link; links are capsules of
 ``link_radius``. Angles in rad, lengths in m, torques in N m.
+
+Joints may be coupled (the DLR Hand II's medial and distal joints turn 1:1): joint i's angle
+is ``ratio[i] * q[source[i]]``; the finger's degrees of freedom are its independent
+coordinates q, to which limits and torque limits refer.
 """
 from __future__ import annotations
 
@@ -29,6 +33,8 @@ class Finger:
     tau_max: np.ndarray  # (k,)
     link_radius: float = 0.008
     tip_radius: float = 0.01
+    source: np.ndarray | None = None  # (k,) dof index driving each joint
+    ratio: np.ndarray | None = None  # (k,) joint angle per unit of its dof
 
     def __post_init__(self) -> None:
         self.base_pos = np.asarray(self.base_pos, dtype=float).reshape(3)
@@ -40,9 +46,16 @@ class Finger:
         self.axes = axes / norms[:, None]
         k = len(self.axes)
         self.lengths = np.asarray(self.lengths, dtype=float).reshape(k)
-        self.q_min = np.broadcast_to(np.asarray(self.q_min, dtype=float), (k,)).copy()
-        self.q_max = np.broadcast_to(np.asarray(self.q_max, dtype=float), (k,)).copy()
-        self.tau_max = np.broadcast_to(np.asarray(self.tau_max, dtype=float), (k,)).copy()
+        self.source = (np.arange(k) if self.source is None
+                       else np.asarray(self.source, dtype=np.int64).reshape(k))
+        self.ratio = (np.ones(k) if self.ratio is None
+                      else np.asarray(self.ratio, dtype=float).reshape(k))
+        n = int(self.source.max()) + 1
+        if sorted(set(self.source.tolist())) != list(range(n)):
+            raise ValueError(f"finger {self.name}: joint sources must cover 0..{n - 1}")
+        self.q_min = np.broadcast_to(np.asarray(self.q_min, dtype=float), (n,)).copy()
+        self.q_max = np.broadcast_to(np.asarray(self.q_max, dtype=float), (n,)).copy()
+        self.tau_max = np.broadcast_to(np.asarray(self.tau_max, dtype=float), (n,)).copy()
         if np.any(self.lengths < 0):
             raise ValueError(f"finger {self.name}: negative link length")
         if np.any(self.q_min > self.q_max):
@@ -50,7 +63,16 @@ class Finger:
 
     @property
     def dof(self) -> int:
+        """Independent joint coordinates."""
+        return int(self.source.max()) + 1
+
+    @property
+    def joints(self) -> int:
         return len(self.axes)
+
+    def joint_angles(self, q: np.ndarray) -> np.ndarray:
+        """Angles of every joint (..., k) from the coordinates q (..., dof)."""
+        return np.asarray(q, dtype=float)[..., self.source] * self.ratio
 
 
 @dataclass
@@ -93,7 +115,8 @@ class Hand:
                              "base_quat": f.base_quat.tolist(), "axes": f.axes.tolist(),
                              "lengths": f.lengths.tolist(), "q_min": f.q_min.tolist(),
                              "q_max": f.q_max.tolist(), "tau_max": f.tau_max.tolist(),
-                             "link_radius": f.link_radius, "tip_radius": f.tip_radius}
+                             "link_radius": f.link_radius, "tip_radius": f.tip_radius,
+                             "source": f.source.tolist(), "ratio": f.ratio.tolist()}
                             for f in self.fingers]}
 
     @classmethod
@@ -121,7 +144,8 @@ class Hand:
                 q_min=conv(np.asarray(f.get("q_min", -np.pi), dtype=float)),
                 q_max=conv(np.asarray(f.get("q_max", np.pi), dtype=float)),
                 tau_max=f.get("tau_max", 1.0), link_radius=float(f.get("link_radius", 0.008)),
-                tip_radius=float(f.get("tip_radius", 0.01))))
+                tip_radius=float(f.get("tip_radius", 0.01)), source=f.get("source"),
+                ratio=f.get("ratio")))
         return cls(name=str(d.get("name", "hand")), fingers=fingers,
                    density=float(d.get("density", 1200.0)),
                    palm_radius=float(d.get("palm_radius", 0.05)), notes=str(d.get("notes", "")))

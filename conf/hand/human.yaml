@@ -1,0 +1,32 @@
+# A human hand after 003 (Santos hand): each digit a Denavit-Hartenberg chain of five
+# revolute joints, with 003's D-H table (theta = q + offset, d = 0, a = (0, l1, 0, l2, l3),
+# alpha = (-90, 90, -90, 0, 0) degrees) and its ranges of motion, scaled by hand length HL
+# and breadth HB (003's 95 % male: HL = 190 mm, HB = 90 mm).
+# From 003: the D-H table and ranges (given for the index finger, used for every digit); the
+# ring finger's segments at HL = 200 mm (metacarpal 67.56, proximal 60.81, middle 33, distal
+# 21.4 mm), kept as fractions of HL. Assumed here: l1 = metacarpal, l2 = proximal,
+# l3 = middle + distal; the other digits' segment fractions from the anthropometric
+# literature (Buchholz, Armstrong and Goldstein 1992, quoted, not re-checked here); digit
+# bases at the wrist, spread across the breadth (fractions of HB along x); the D-H base frame
+# of every digit is the palm frame; no coupling; torque limits of 2 N m.
+name: human
+kind: reference
+builder: dh
+hand_length: 0.190
+hand_breadth: 0.090
+density: 1100.0
+link_radius: 0.008
+tip_radius: 0.008
+tau_max: 2.0
+dh:
+  theta_offset_deg: [90.0, 0.0, 0.0, 0.0, 0.0]
+  alpha_deg: [-90.0, 90.0, -90.0, 0.0, 0.0]
+  q_min_deg: [0.0, -25.0, 0.0, -10.0, -15.0]
+  q_max_deg: [60.0, 35.0, 60.0, 55.0, 80.0]
+digits:
+  # segments (metacarpal, proximal, middle, distal) / HL; base (x / HB, y / HL)
+  thumb: {segments: [0.251, 0.196, 0.0, 0.158], base: [-0.40, 0.05]}
+  index: {segments: [0.374, 0.265, 0.143, 0.097], base: [-0.22, 0.0]}
+  middle: {segments: [0.373, 0.277, 0.170, 0.108], base: [-0.05, 0.0]}
+  ring: {segments: [0.3378, 0.3041, 0.165, 0.107], base: [0.12, 0.0]}
+  small: {segments: [0.295, 0.206, 0.117, 0.093], base: [0.28, 0.0]}
