@@ -97,3 +97,37 @@ def test_sphere_against_a_mesh_hull(centre):
                   col.transform(I3, np.asarray(centre, dtype=float)))
     sd = Box(h).signed_distance(np.asarray([centre], dtype=float))[0]
     assert c.penetration == pytest.approx(rs - sd, abs=1e-6)
+
+
+def test_hand_self_collision_pairs_and_depths():
+    from tests.test_hand_kinematics import load_hand
+
+    hand = load_hand("karlsruhe")
+    bodies = col.hand_bodies(hand, np.zeros(hand.nq))
+    pairs = col.collision_pairs(bodies)
+    names = {(bodies[a].name, bodies[b].name) for a, b in pairs}
+    assert ("finger1_link1", "finger1_link2") not in names  # adjacent: excluded
+    assert ("finger1_link2", "finger1_tip") not in names
+    assert ("finger1_link0", "finger1_link2") in names
+    # straight fingers, 86.6 mm apart: no contact
+    assert max(c.penetration for _, _, c in col.self_penetrations(hand, np.zeros(9))) < 0
+    # all three fingers bent inwards by 90 degrees at joint 2: the tips meet near the axis
+    q = np.zeros(9)
+    q[1::3] = -np.pi / 2
+    deepest = max(col.self_penetrations(hand, q), key=lambda t: t[2].penetration)
+    assert deepest[2].penetration > 0
+
+
+def test_hand_against_an_object_uses_the_witness_normal():
+    from tests.test_hand_kinematics import load_hand
+
+    hand = load_hand("karlsruhe")
+    from stages.hands.kinematics import hand_fk
+
+    tip = hand_fk(hand, np.zeros((1, 9)))[0, 0]
+    r = 0.02
+    centre = tip + np.array([0.0, 0.0, -(hand.fingers[0].tip_radius + r - 0.003)])
+    res = dict(col.penetrations_with(hand, np.zeros(9), col.sphere(r), np.eye(3), centre))
+    c = res["finger1_tip"]
+    assert c.penetration == pytest.approx(0.003, abs=1e-6)
+    assert np.allclose(c.normal, [0, 0, -1], atol=1e-6)

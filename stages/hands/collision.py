@@ -104,3 +104,59 @@ def query(g1: Any, T1: Any, g2: Any, T2: Any) -> Contact:
     return Contact(-float(d), np.asarray(res.getNearestPoint1(), dtype=float).copy(),
                    np.asarray(res.getNearestPoint2(), dtype=float).copy(),
                    n / nn if nn > 0 else n)
+
+
+@dataclass
+class BodyPose:
+    name: str
+    finger: int
+    link: int  # link index; the tip is link = joints
+    geom: Any
+    R: np.ndarray
+    p: np.ndarray
+
+
+def hand_bodies(hand: Any, q: np.ndarray) -> list[BodyPose]:
+    """Capsule links and sphere tips of a hand at one configuration (palm frame)."""
+    from stages.hands.kinematics import finger_fk
+
+    out = []
+    for j, (f, s) in enumerate(zip(hand.fingers, hand.q_slices())):
+        st = finger_fk(f, np.asarray(q, dtype=float)[None, s])
+        for i in range(f.joints):
+            if f.lengths[i] <= 0:
+                continue
+            g, R0, p0 = capsule_x(f.link_radius, float(f.lengths[i]))
+            R = st.R[0, i]
+            out.append(BodyPose(f"{f.name}_link{i}", j, i, g, R @ R0, st.o[0, i] + R @ p0))
+        out.append(BodyPose(f"{f.name}_tip", j, f.joints, sphere(f.tip_radius), np.eye(3),
+                            st.tip[0]))
+    return out
+
+
+def collision_pairs(bodies: Sequence[BodyPose]) -> list[tuple[int, int]]:
+    """Every pair of bodies except neighbours on the same finger (they share a joint)."""
+    pairs = []
+    for a in range(len(bodies)):
+        for b in range(a + 1, len(bodies)):
+            A, B = bodies[a], bodies[b]
+            if A.finger == B.finger and abs(A.link - B.link) <= 1:
+                continue
+            pairs.append((a, b))
+    return pairs
+
+
+def self_penetrations(hand: Any, q: np.ndarray) -> list[tuple[str, str, Contact]]:
+    bodies = hand_bodies(hand, q)
+    return [(bodies[a].name, bodies[b].name,
+             query(bodies[a].geom, transform(bodies[a].R, bodies[a].p),
+                   bodies[b].geom, transform(bodies[b].R, bodies[b].p)))
+            for a, b in collision_pairs(bodies)]
+
+
+def penetrations_with(hand: Any, q: np.ndarray, geom: Any, R: np.ndarray, p: np.ndarray
+                      ) -> list[tuple[str, Contact]]:
+    """Each hand body against one other body (an object, the table), palm frame."""
+    T = transform(R, p)
+    return [(b.name, query(b.geom, transform(b.R, b.p), geom, T))
+            for b in hand_bodies(hand, q)]
