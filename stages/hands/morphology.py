@@ -13,7 +13,7 @@ coordinates q, to which limits and torque limits refer.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
