@@ -23,6 +23,8 @@ CASES = [
     (["pipeline.stages.motion._target_=os.system"], "pipeline.stages.motion._target_"),
     (["task.mu=inf"], "task.mu"),
     (["task.motion=[{type: translate, duration: 1.0}]"], "task.motion[0].delta"),
+    (["hand=karlsruhe", "hand.fingers.0.axes=[[0,0,0],[0,1,0],[0,1,0]]"], "hand"),
+    (["hand.kind=robotic"], "hand.kind"),
 ]
 
 

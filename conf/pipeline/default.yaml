@@ -13,3 +13,4 @@ stages:
     summary: [iterations, ne_force_max, friction_ratio_max, final_position_error, final_orientation_error_deg]
 validators:
   - stages.tasks.validate.check_task
+  - stages.hands.validate.check_hand
