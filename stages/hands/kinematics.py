@@ -21,8 +21,11 @@ EX = np.array([1.0, 0.0, 0.0])
 
 
 def rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Rotation matrices exp(angle * axis) for a unit axis (3,) and angles (B,)."""
-    return so3.to_matrix(so3.from_axis_angle(axis, angle))
+    """Rotation matrices exp(angle * axis) for a unit axis (3,) and angles (B,): Rodrigues,
+    R = I + sin(a) K + (1 - cos(a)) K^2 with K = [axis]x."""
+    K = so3.skew(np.asarray(axis, dtype=float))
+    a = np.asarray(angle, dtype=float)[:, None, None]
+    return np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
 
 
 @dataclass
