@@ -157,3 +157,24 @@ def test_human_index_reach_envelope(tmp_path):
     assert 1e-5 < env.volume < 4 / 3 * np.pi * index.lengths.sum() ** 3
     save_envelope(env, tmp_path / "index.ply", tmp_path / "index.png", "human index")
     assert (tmp_path / "index.png").stat().st_size > 1000
+
+
+def test_morphology_jacobians_at_a_point_on_the_fingertip():
+    r = np.random.default_rng(11)
+    f = random_hand(r, 1, dofs=[3]).fingers[0]
+    q = r.uniform(-1.5, 1.5, size=(3, 3))
+    u = r.normal(size=(3, 3)) * 0.01
+    J = morphology_jacobians(f, q, offset_local=u)
+    h = 1e-6
+    for i in range(3):
+        for c in range(3):
+            d = np.zeros((3, 3))
+            d[i, c] = h
+            fd = (tip_point(finger_fk(_finger_with(f, axes=f.axes + d), q), u)
+                  - tip_point(finger_fk(_finger_with(f, axes=f.axes - d), q), u)) / (2 * h)
+            assert np.abs(J["axes"][:, :, i, c] - fd).max() <= 1e-6 * max(np.abs(fd).max(), 1e-3)
+        e = np.zeros(3)
+        e[i] = h
+        fd = (tip_point(finger_fk(_finger_with(f, lengths=f.lengths + e), q), u)
+              - tip_point(finger_fk(_finger_with(f, lengths=f.lengths - e), q), u)) / (2 * h)
+        assert np.allclose(J["lengths"][:, :, i], fd, atol=1e-8)

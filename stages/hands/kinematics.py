@@ -86,14 +86,16 @@ def tip_point(state: ChainState, offset_local: np.ndarray) -> np.ndarray:
     return state.tip + np.einsum("bij,bj->bi", state.R_tip, offset_local)
 
 
-def morphology_jacobians(f: Finger, q: np.ndarray, axes_raw: np.ndarray | None = None
-                         ) -> dict[str, np.ndarray]:
-    """Derivatives of the fingertip centre (palm frame) with respect to the morphology:
+def morphology_jacobians(f: Finger, q: np.ndarray, axes_raw: np.ndarray | None = None,
+                         offset_local: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Derivatives of a fingertip point (palm frame) with respect to the morphology:
     ``lengths`` (B, 3, k), ``base_pos`` (B, 3, 3), ``axes`` (B, 3, k, 3) with respect to the
-    unnormalised axis vectors ``axes_raw`` (default: the unit axes themselves)."""
+    unnormalised axis vectors ``axes_raw`` (default: the unit axes themselves). The point is
+    the tip centre, or ``offset_local`` (B, 3) from it in the last link's frame."""
     q = f.joint_angles(np.atleast_2d(np.asarray(q, dtype=float)))
     s = finger_fk(f, q, joint_angles=True)
     B, k = q.shape
+    point = s.tip if offset_local is None else tip_point(s, offset_local)
     # link directions: link i runs along the x axis of link frame i
     d_len = s.R[:, :, :, 0].transpose(0, 2, 1)  # (B, 3, k)
     d_base = np.broadcast_to(np.eye(3), (B, 3, 3)).copy()
@@ -110,7 +112,7 @@ def morphology_jacobians(f: Finger, q: np.ndarray, axes_raw: np.ndarray | None =
         Jl = so3.left_jacobian(q[:, i, None] * u)  # (B, 3, 3)
         R_parent = s.R[:, i - 1] if i > 0 else np.broadcast_to(R_base, (B, 3, 3))
         omega = R_parent @ Jl @ (q[:, i, None, None] * du_da)  # (B, 3, 3): d rotvec / da
-        lever = s.tip - s.o[:, i]
+        lever = point - s.o[:, i]
         # d tip = omega_vec x lever for each column of omega
         d_axes[:, :, i, :] = -np.einsum("bij,bjk->bik", so3.skew(lever), omega)
     return {"lengths": d_len, "base_pos": d_base, "axes": d_axes}
