@@ -1,0 +1,74 @@
+"""Synthesis terms: Jacobians against finite differences, and recovery of a known finger."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stages.geometry import so3
+from stages.hands.kinematics import finger_fk, tip_point
+from stages.optim.cost import CostSum, check_jacobian
+from stages.optim.solver import levenberg_marquardt
+from stages.synthesis.problem import TERMS, FingerSpec, SynthesisModel, SynthesisState
+
+
+def random_problem(seed: int, K: int = 5, joints=(2, 3)):
+    rng = np.random.default_rng(seed)
+    specs = [FingerSpec(f"f{i}", k, so3.normalize(rng.normal(size=4)), np.full(k, -1.0),
+                        np.full(k, 1.0), np.full(k, 0.5), 0.006, 0.008)
+             for i, k in enumerate(joints)]
+    model = SynthesisModel(specs, np.cumsum(rng.uniform(0.1, 0.4, size=K)),
+                           rng.normal(size=(K, len(joints), 3)) * 0.05,
+                           rng.uniform(0.05, 0.95, size=(K, len(joints))), l_min=0.03,
+                           palm_radius=0.04, eps=0.01)
+    blocks = []
+    for k in joints:
+        blocks.append({"b": rng.normal(size=3) * 0.03, "a": rng.normal(size=(k, 3)),
+                       "l": rng.uniform(0.01, 0.06, size=k),
+                       "q": rng.uniform(-1.3, 1.3, size=(K, k)),
+                       "u": rng.normal(size=(K, 3)) * 0.008})
+    return model, model.join(blocks)
+
+
+@pytest.mark.parametrize("name", sorted(TERMS))
+def test_synthesis_term_jacobians(name):
+    for seed in range(3):
+        model, x = random_problem(seed)
+        term = TERMS[name]()
+
+        def fun(z):
+            res = term.evaluate(SynthesisState(model, z), True)
+            return res.r, res.jacobian(model.n)
+
+        r, J = fun(x)
+        assert r.size > 0
+        err = check_jacobian(fun, x, h=1e-7, scale=np.ones_like(x))
+        assert err <= 1e-5, f"{name}, seed {seed}: {err:.2e}"
+
+
+def test_recovers_a_finger_that_can_track_the_targets():
+    """Targets made by a known 3-joint finger are tracked within 0.1 mm."""
+    rng = np.random.default_rng(5)
+    K = 6
+    from stages.hands.morphology import Finger
+
+    true = Finger("t", [0.02, 0.0, 0.0], so3.from_axis_angle(np.array([0, 1.0, 0]), -np.pi / 2),
+                  [[0, 0, 1.0], [0, -1.0, 0], [0, -1.0, 0]], [0.03, 0.05, 0.04], -1.5, 1.5, 0.5)
+    q_true = rng.uniform(-0.8, 0.8, size=(K, 3))
+    u_true = np.tile([0.008, 0.0, 0.0], (K, 1))
+    targets = tip_point(finger_fk(true, q_true), u_true)[:, None, :]
+    spec = FingerSpec("t", 3, true.base_quat, true.q_min, true.q_max, true.tau_max, 0.006, 0.008)
+    model = SynthesisModel([spec], np.arange(K) * 0.5, targets, np.ones((K, 1)), l_min=0.02,
+                           palm_radius=0.05, eps=0.005)
+    cost = CostSum()
+    for name, w in (("eeTarget", 1e4), ("fingerContactDistSurface", 1e3),
+                    ("fingerLengthRegularization", 1e-3), ("fingerMinLengthCost", 1.0),
+                    ("jointLimits", 1.0), ("fingerPositions", 1.0), ("axisNorm", 1e-2)):
+        cost.add(TERMS[name](), w)
+    start = [{"b": [0.0, 0.0, 0.0], "a": true.axes + rng.normal(size=(3, 3)) * 0.2,
+              "l": [0.04, 0.04, 0.04], "q": np.zeros((K, 3)), "u": u_true}]
+    x0 = model.join(start)
+    res = levenberg_marquardt(lambda z, jac: cost.evaluate(SynthesisState(model, z), model.n,
+                                                           jac), x0, max_iterations=300)
+    s = SynthesisState(model, res.x)
+    err = np.linalg.norm(s.p[0] - targets[:, 0], axis=1)
+    assert err.max() < 1e-4, err
