@@ -178,3 +178,39 @@ def test_morphology_jacobians_at_a_point_on_the_fingertip():
         fd = (tip_point(finger_fk(_finger_with(f, lengths=f.lengths + e), q), u)
               - tip_point(finger_fk(_finger_with(f, lengths=f.lengths - e), q), u)) / (2 * h)
         assert np.allclose(J["lengths"][:, :, i], fd, atol=1e-8)
+
+
+def test_tip_jacobian_derivatives_match_finite_differences():
+    from stages.hands.kinematics import tip_jacobian_derivatives
+
+    r = np.random.default_rng(21)
+    f = random_hand(r, 1, dofs=[3]).fingers[0]
+    raw = f.axes * r.uniform(0.5, 2.0, size=(3, 1))
+    q = r.uniform(-1.5, 1.5, size=(4, 3))
+    u = r.normal(size=(4, 3)) * 0.01
+
+    def J(ff, qq, uu):
+        s = finger_fk(ff, qq)
+        return point_jacobian(s, tip_point(s, uu))
+
+    D = tip_jacobian_derivatives(f, q, raw, u)
+    h = 1e-6
+    scale = np.abs(J(f, q, u)).max()
+    for m in range(3):
+        e = np.zeros(3)
+        e[m] = h
+        fd = (J(f, q + e, u) - J(f, q - e, u)) / (2 * h)
+        assert np.abs(D["q"][..., m] - fd).max() <= 1e-6 * scale
+        fd = (J(_finger_with(f, lengths=f.lengths + e), q, u)
+              - J(_finger_with(f, lengths=f.lengths - e), q, u)) / (2 * h)
+        assert np.abs(D["l"][..., m] - fd).max() <= 1e-6 * max(scale, 1.0)
+        for c in range(3):
+            d = np.zeros((3, 3))
+            d[m, c] = h
+            fd = (J(_finger_with(f, axes=raw + d), q, u)
+                  - J(_finger_with(f, axes=raw - d), q, u)) / (2 * h)
+            assert np.abs(D["a"][..., m, c] - fd).max() <= 1e-6 * max(scale, 1.0)
+            du = np.zeros((4, 3))
+            du[:, c] = h
+            fd = (J(f, q, u + du) - J(f, q, u - du)) / (2 * h)
+            assert np.abs(D["u"][..., c] - fd).max() <= 1e-6 * max(scale, 1.0)

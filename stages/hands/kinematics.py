@@ -116,3 +116,73 @@ def morphology_jacobians(f: Finger, q: np.ndarray, axes_raw: np.ndarray | None =
         # d tip = omega_vec x lever for each column of omega
         d_axes[:, :, i, :] = -np.einsum("bij,bjk->bik", so3.skew(lever), omega)
     return {"lengths": d_len, "base_pos": d_base, "axes": d_axes}
+
+
+def tip_jacobian_derivatives(f: Finger, q: np.ndarray, axes_raw: np.ndarray,
+                             offset_local: np.ndarray) -> dict[str, np.ndarray]:
+    """Second-order kinematics: derivatives of the contact-point Jacobian J (B, 3, k), with
+    J_j = w_j x (p - o_j) for the point p = tip + R_tip u, with respect to the joint angles
+    ``q`` (B, 3, k, k), the link lengths ``l`` (B, 3, k, k), the unnormalised axes ``a``
+    (B, 3, k, k, 3) and the offset ``u`` (B, 3, k, 3). Uncoupled joints (synthesis).
+
+    Joint m turns everything beyond it: dw_j/dq_m = w_m x w_j and do_j/dq_m = w_m x (o_j - o_m)
+    for m < j, dp/dq_m = w_m x (p - o_m). A length l_n moves o_j (n < j) and p along link n.
+    An axis a_n turns the chain beyond joint n by the world rotation-vector derivative omega_n
+    (as in :func:`morphology_jacobians`) and changes w_n itself by R_{n-1} du_n/da_n.
+    """
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    s = finger_fk(f, q, joint_angles=True)
+    B, k = q.shape
+    p = tip_point(s, offset_local)
+    w, o = s.w, s.o
+    lever = p[:, None, :] - o  # (B, k, 3): p - o_j
+    # --- joint angles
+    dq = np.zeros((B, 3, k, k))
+    for m in range(k):
+        dp = np.cross(w[:, m], p - o[:, m])  # (B, 3)
+        for j in range(k):
+            if m < j:
+                dw = np.cross(w[:, m], w[:, j])
+                do = np.cross(w[:, m], o[:, j] - o[:, m])
+            else:
+                dw = np.zeros((B, 3))
+                do = np.zeros((B, 3))
+            dq[:, :, j, m] = np.cross(dw, lever[:, j]) + np.cross(w[:, j], dp - do)
+    # --- lengths
+    dl = np.zeros((B, 3, k, k))
+    d_link = s.R[:, :, :, 0]  # (B, k, 3) direction of each link
+    for n in range(k):
+        for j in range(k):
+            do = d_link[:, n] if n < j else np.zeros((B, 3))
+            dl[:, :, j, n] = np.cross(w[:, j], d_link[:, n] - do)
+    # --- axes
+    da = np.zeros((B, 3, k, k, 3))
+    R_base = so3.to_matrix(f.base_quat)
+    for n in range(k):
+        a = axes_raw[n]
+        na = np.linalg.norm(a)
+        u = a / na
+        du_da = (np.eye(3) - np.outer(u, u)) / na
+        R_parent = s.R[:, n - 1] if n > 0 else np.broadcast_to(R_base, (B, 3, 3))
+        Jl = so3.left_jacobian(q[:, n, None] * u)
+        omega = R_parent @ Jl @ (q[:, n, None, None] * du_da)  # (B, 3, 3): columns per da
+        dw_n = R_parent @ du_da  # d w_n / d a_n (B, 3, 3)
+        for c in range(3):
+            om = omega[:, :, c]
+            dp = np.cross(om, p - o[:, n])
+            for j in range(k):
+                if j > n:
+                    dw = np.cross(om, w[:, j])
+                    do = np.cross(om, o[:, j] - o[:, n])
+                elif j == n:
+                    dw = dw_n[:, :, c]
+                    do = np.zeros((B, 3))
+                else:
+                    dw = np.zeros((B, 3))
+                    do = np.zeros((B, 3))
+                da[:, :, j, n, c] = np.cross(dw, lever[:, j]) + np.cross(w[:, j], dp - do)
+    # --- offset on the fingertip
+    du = np.zeros((B, 3, k, 3))
+    for j in range(k):
+        du[:, :, j, :] = np.einsum("bij,bjc->bic", so3.skew(w[:, j]), s.R_tip)
+    return {"q": dq, "l": dl, "a": da, "u": du}
