@@ -19,7 +19,9 @@ def random_problem(seed: int, K: int = 5, joints=(2, 3)):
     model = SynthesisModel(specs, np.cumsum(rng.uniform(0.1, 0.4, size=K)),
                            rng.normal(size=(K, len(joints), 3)) * 0.05,
                            rng.uniform(0.05, 0.95, size=(K, len(joints))), l_min=0.03,
-                           palm_radius=0.04, eps=0.01)
+                           palm_radius=0.04, eps=0.01,
+                           forces=rng.normal(size=(K, len(joints), 3)), force_scale=0.8,
+                           lam=0.01)
     blocks = []
     for k in joints:
         blocks.append({"b": rng.normal(size=3) * 0.03, "a": rng.normal(size=(k, 3)),

@@ -17,8 +17,15 @@ sparse Jacobian:
     fingerAcceleration          sqrt(1 - c) p''          (over the keyframe times)
     fingerPositions             b_z, sqrt(g(|b_xy| - R_palm))   (bases on the palm disc)
     axisNorm                    |a| - 1                  (fixes the axes' scale)
+    jacNull                     sqrt(c) (f - J alpha) / F    (the part of the planned force f
+                                the joints cannot produce; alpha = (J^T J + lambda^2 I)^-1 J^T f)
+    torque                      sqrt(c) J^T f / tau_max      (the static joint torques)
 
-The collision and controllability terms (collision, jacNull, torque) come with the stage.
+jacNull enters squared (000 sums the norm itself; the square is smooth at zero and vanishes
+where 000's term does). For torque, 000 solves F = X alpha with X's columns the force a unit
+torque about each axis would give alone; the static torques J^T f are exact for a serial
+finger and are what the whole-hand stage checks against the torque limits, so they are used
+here. The collision term comes with the stage.
 """
 from __future__ import annotations
 
@@ -28,7 +35,7 @@ import numpy as np
 
 from stages.geometry.penalty import sqrt_g
 from stages.hands.kinematics import (finger_fk, morphology_jacobians, point_jacobian,
-                                     tip_point)
+                                     tip_jacobian_derivatives, tip_point)
 from stages.hands.morphology import Finger
 from stages.optim.cost import Residual, TripletBuilder
 
@@ -56,6 +63,9 @@ class SynthesisModel:
     l_min: float
     palm_radius: float
     eps: float  # knot of the penalty g
+    forces: np.ndarray | None = None  # (K, N, 3) planned contact forces, palm frame
+    force_scale: float = 1.0  # N
+    lam: float = 1e-3  # damping of the least-squares force fit (m)
 
     @property
     def K(self) -> int:
@@ -126,6 +136,15 @@ class SynthesisState:
             self.R_tip.append(st.R_tip)
             self.dp.append({"q": point_jacobian(st, p), "b": mj["base_pos"],
                             "a": mj["axes"], "l": mj["lengths"], "u": st.R_tip})
+        self._second: dict[int, dict[str, np.ndarray]] = {}
+
+    def jacobian_derivatives(self, i: int) -> dict[str, np.ndarray]:
+        """dJ of finger i's contact-point Jacobian (computed on first use)."""
+        if i not in self._second:
+            v = self.vars[i]
+            fin = self.model.finger(i, v)
+            self._second[i] = tip_jacobian_derivatives(fin, v["q"], v["a"], v["u"])
+        return self._second[i]
 
 
 def _vec_rows(n: int, width: int) -> np.ndarray:
@@ -300,6 +319,79 @@ class AxisNorm:
         return tb.residual(np.concatenate(rs))
 
 
+def _controllability_blocks(s: SynthesisState, i: int):
+    """For finger i at every keyframe: J, f, and dJ split by variable block."""
+    m = s.model
+    K, k = m.K, m.fingers[i].joints
+    J = s.dp[i]["q"]  # (K, 3, k)
+    f = m.forces[:, i]  # (K, 3)
+    D = s.jacobian_derivatives(i)
+    dJ_a = D["a"].reshape(K, 3, k, 3 * k)
+    return J, f, {"a": dJ_a, "l": D["l"], "q": D["q"], "u": D["u"]}
+
+
+def _place(tb: TripletBuilder, rows: np.ndarray, o: dict, K: int, k: int,
+           blocks: dict[str, np.ndarray]) -> None:
+    """Jacobian blocks (K, r, P) of a per-keyframe residual into the finger's columns."""
+    tb.add(rows, np.full(K, o["a"]), blocks["a"])
+    tb.add(rows, np.full(K, o["l"]), blocks["l"])
+    tb.add(rows, o["q"] + k * np.arange(K), blocks["q"])
+    tb.add(rows, o["u"] + 3 * np.arange(K), blocks["u"])
+
+
+class JacNull:
+    name = "jacNull"
+
+    def evaluate(self, s: SynthesisState, jac: bool) -> Residual:
+        m = s.model
+        K = m.K
+        rs, tb, row = [], TripletBuilder(), 0
+        for i, o in enumerate(s.offs):
+            k = m.fingers[i].joints
+            J, f, dJ = _controllability_blocks(s, i)
+            w = np.sqrt(np.clip(m.c[:, i], 0.0, 1.0)) / m.force_scale
+            M = np.einsum("bai,baj->bij", J, J) + m.lam**2 * np.eye(k)
+            Minv = np.linalg.inv(M)
+            alpha = np.einsum("bij,baj,ba->bi", Minv, J, f)
+            res = f - np.einsum("bai,bi->ba", J, alpha)
+            rs.append((w[:, None] * res).ravel())
+            if jac:
+                blocks = {}
+                for name, D in dJ.items():  # D: (K, 3, k, P)
+                    JtdJ = np.einsum("bai,bajp->bijp", J, D)
+                    rhs = (np.einsum("bajp,ba->bjp", D, f)
+                           - np.einsum("bijp,bj->bip", JtdJ + JtdJ.transpose(0, 2, 1, 3), alpha))
+                    dalpha = np.einsum("bij,bjp->bip", Minv, rhs)
+                    dres = -(np.einsum("bajp,bj->bap", D, alpha)
+                             + np.einsum("bai,bip->bap", J, dalpha))
+                    blocks[name] = w[:, None, None] * dres
+                _place(tb, row + 3 * np.arange(K), o, K, k, blocks)
+            row += 3 * K
+        return tb.residual(np.concatenate(rs))
+
+
+class Torque:
+    name = "torque"
+
+    def evaluate(self, s: SynthesisState, jac: bool) -> Residual:
+        m = s.model
+        K = m.K
+        rs, tb, row = [], TripletBuilder(), 0
+        for i, o in enumerate(s.offs):
+            spec = m.fingers[i]
+            k = spec.joints
+            J, f, dJ = _controllability_blocks(s, i)
+            w = np.sqrt(np.clip(m.c[:, i], 0.0, 1.0))[:, None] / spec.tau_max[None, :]
+            rs.append((w * np.einsum("baj,ba->bj", J, f)).ravel())
+            if jac:
+                blocks = {name: w[:, :, None] * np.einsum("bajp,ba->bjp", D, f)
+                          for name, D in dJ.items()}
+                _place(tb, row + k * np.arange(K), o, K, k, blocks)
+            row += k * K
+        return tb.residual(np.concatenate(rs))
+
+
 TERMS = {cls.name: cls for cls in (EeTarget, FingerContactDistSurface,
                                     FingerLengthRegularization, FingerMinLengthCost,
-                                    JointLimits, FingerAcceleration, FingerPositions, AxisNorm)}
+                                    JointLimits, FingerAcceleration, FingerPositions, AxisNorm,
+                                    JacNull, Torque)}
