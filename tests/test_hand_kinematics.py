@@ -214,3 +214,36 @@ def test_tip_jacobian_derivatives_match_finite_differences():
             du[:, c] = h
             fd = (J(f, q, u + du) - J(f, q, u - du)) / (2 * h)
             assert np.abs(D["u"][..., c] - fd).max() <= 1e-6 * max(scale, 1.0)
+
+
+def test_link_point_jacobians_match_finite_differences():
+    from stages.hands.kinematics import link_point_jacobians
+
+    r = np.random.default_rng(31)
+    f = random_hand(r, 1, dofs=[3]).fingers[0]
+    raw = f.axes * r.uniform(0.5, 2.0, size=(3, 1))
+    q = r.uniform(-1.5, 1.5, size=(4, 3))
+    link, frac = 1, np.full(4, 0.4)
+    local = np.array([0.0, 0.003, -0.002])
+
+    def point(ff, qq):
+        s = finger_fk(ff, qq)
+        return s.o[:, link] + np.einsum("bij,j->bi", s.R[:, link],
+                                        local + np.array([frac[0] * ff.lengths[link], 0, 0]))
+
+    D = link_point_jacobians(f, q, raw, link, point(f, q), frac)
+    h = 1e-6
+    for j in range(3):
+        e = np.zeros(3)
+        e[j] = h
+        assert np.allclose(D["q"][:, :, j], (point(f, q + e) - point(f, q - e)) / (2 * h),
+                           atol=1e-8)
+        fd = (point(_finger_with(f, lengths=f.lengths + e), q)
+              - point(_finger_with(f, lengths=f.lengths - e), q)) / (2 * h)
+        assert np.allclose(D["l"][:, :, j], fd, atol=1e-8)
+        for c in range(3):
+            d = np.zeros((3, 3))
+            d[j, c] = h
+            fd = (point(_finger_with(f, axes=raw + d), q)
+                  - point(_finger_with(f, axes=raw - d), q)) / (2 * h)
+            assert np.allclose(D["a"][:, :, j, c], fd, atol=1e-8)

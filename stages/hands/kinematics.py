@@ -186,3 +186,32 @@ def tip_jacobian_derivatives(f: Finger, q: np.ndarray, axes_raw: np.ndarray,
     for j in range(k):
         du[:, :, j, :] = np.einsum("bij,bjc->bic", so3.skew(w[:, j]), s.R_tip)
     return {"q": dq, "l": dl, "a": da, "u": du}
+
+
+def link_point_jacobians(f: Finger, q: np.ndarray, axes_raw: np.ndarray, link: int,
+                         points: np.ndarray, along: np.ndarray) -> dict[str, np.ndarray]:
+    """Derivatives of points (B, 3, palm frame) rigidly attached to link ``link`` (the tip
+    sphere is the last link with along = 1): ``q`` (B, 3, k), ``b`` (B, 3, 3), ``l``
+    (B, 3, k), ``a`` (B, 3, k, 3). ``along`` (B,) is where the point sits along its own link
+    as a fraction of its length (the link's own length moves it by that fraction).
+    Uncoupled joints (synthesis)."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    s = finger_fk(f, q, joint_angles=True)
+    B, k = q.shape
+    P = np.asarray(points, dtype=float)
+    dq = np.zeros((B, 3, k))
+    dl = np.zeros((B, 3, k))
+    da = np.zeros((B, 3, k, 3))
+    R_base = so3.to_matrix(f.base_quat)
+    for j in range(link + 1):
+        dq[:, :, j] = np.cross(s.w[:, j], P - s.o[:, j])
+        d_j = s.R[:, j, :, 0]
+        dl[:, :, j] = d_j if j < link else np.asarray(along)[:, None] * d_j
+        a = axes_raw[j]
+        na = np.linalg.norm(a)
+        u = a / na
+        du_da = (np.eye(3) - np.outer(u, u)) / na
+        R_parent = s.R[:, j - 1] if j > 0 else np.broadcast_to(R_base, (B, 3, 3))
+        omega = R_parent @ so3.left_jacobian(q[:, j, None] * u) @ (q[:, j, None, None] * du_da)
+        da[:, :, j, :] = -np.einsum("bij,bjk->bik", so3.skew(P - s.o[:, j]), omega)
+    return {"q": dq, "b": np.broadcast_to(np.eye(3), (B, 3, 3)).copy(), "l": dl, "a": da}
