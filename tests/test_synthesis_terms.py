@@ -74,3 +74,28 @@ def test_recovers_a_finger_that_can_track_the_targets():
     s = SynthesisState(model, res.x)
     err = np.linalg.norm(s.p[0] - targets[:, 0], axis=1)
     assert err.max() < 1e-4, err
+
+
+def test_collision_term_jacobian_and_sign():
+    from stages.hands import collision as col
+    from stages.synthesis.collision_term import Collision, Obstacle
+
+    model, x = random_problem(7, K=3)
+    model.eps = 0.01
+    K = model.K
+    ball = Obstacle("object", col.sphere(0.03), np.broadcast_to(np.eye(3), (K, 3, 3)),
+                    np.tile([0.02, 0.0, 0.03], (K, 1)))
+    table = Obstacle("table", col.halfspace([0, 0, 1], -0.02),
+                     np.broadcast_to(np.eye(3), (K, 3, 3)), np.zeros((K, 3)))
+    term = Collision([ball, table])
+
+    def fun(z):
+        res = term.evaluate(SynthesisState(model, z), True)
+        return res.r, res.jacobian(model.n)
+
+    r, J = fun(x)
+    assert r.size > 0 and np.any(r > 0)  # something touches
+    # witness points move with their links: compare with central differences where the
+    # pairs are smooth (the nearest features do not switch within the step)
+    err = check_jacobian(fun, x, h=1e-7, scale=np.ones_like(x))
+    assert err <= 1e-4, err
