@@ -4,3 +4,7 @@ motion:
   dt_scale: 2.0
 floating:
   iteration_scale: 1.0
+synthesis:
+  # keyframes at least (contact changes are always keyframes)
+  keyframes: 6
+  iteration_scale: 1.0

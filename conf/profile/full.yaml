@@ -6,3 +6,7 @@ motion:
 floating:
   # multiplies the iterations of every continuation step
   iteration_scale: 1.0
+synthesis:
+  # keyframes at least (contact changes are always keyframes)
+  keyframes: 8
+  iteration_scale: 1.0

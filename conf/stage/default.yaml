@@ -36,3 +36,36 @@ floating:
     # safeguards in scaled variables: largest step, and the damping floor
     max_step: 0.5
     curvature_floor: 1.0e-4
+synthesis:
+  # term weights (000 "Synthesis Objective Terms"); 0 switches a term off
+  weights:
+    eeTarget: 1.0e+5
+    fingerContactDistSurface: 1.0e+5
+    collision: 1.0e+6
+    fingerLengthRegularization: 1.0e-2
+    fingerMinLengthCost: 1.0e+2
+    jointLimits: 1.0e+2
+    fingerAcceleration: 1.0e-6
+    fingerPositions: 1.0e+3
+    axisNorm: 1.0
+    jacNull: 1.0e+1
+    torque: 1.0e-3
+  # design loop: joints per finger at the start and at most; multi-start count
+  start_joints: 2
+  max_joints: 5
+  starts: 2
+  iterations: 60
+  # a finger grows a joint while its tracking (m) or controllability ratio exceeds these
+  track_tol: 0.002
+  ratio_tol: 0.05
+  # morphology: shortest segment (m), fingertip and link radii (m), joint range (+-deg),
+  # torque limit (N m), density (kg/m^3)
+  l_min: 0.01
+  tip_radius: 0.008
+  link_radius: 0.006
+  joint_limit_deg: 150.0
+  tau_max: 1.0
+  density: 1200.0
+  # knot of the penalty g (m), damping of the force fit (m)
+  eps: 0.0005
+  lam: 0.001

@@ -189,14 +189,15 @@ def tip_jacobian_derivatives(f: Finger, q: np.ndarray, axes_raw: np.ndarray,
 
 
 def link_point_jacobians(f: Finger, q: np.ndarray, axes_raw: np.ndarray, link: int,
-                         points: np.ndarray, along: np.ndarray) -> dict[str, np.ndarray]:
+                         points: np.ndarray, along: np.ndarray,
+                         state: ChainState | None = None) -> dict[str, np.ndarray]:
     """Derivatives of points (B, 3, palm frame) rigidly attached to link ``link`` (the tip
     sphere is the last link with along = 1): ``q`` (B, 3, k), ``b`` (B, 3, 3), ``l``
     (B, 3, k), ``a`` (B, 3, k, 3). ``along`` (B,) is where the point sits along its own link
     as a fraction of its length (the link's own length moves it by that fraction).
-    Uncoupled joints (synthesis)."""
+    Uncoupled joints (synthesis); ``state`` is the chain at q when already computed."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    s = finger_fk(f, q, joint_angles=True)
+    s = state if state is not None else finger_fk(f, q, joint_angles=True)
     B, k = q.shape
     P = np.asarray(points, dtype=float)
     dq = np.zeros((B, 3, k))

@@ -13,7 +13,7 @@ import numpy as np
 
 from stages.geometry.penalty import sqrt_g
 from stages.hands import collision as col
-from stages.hands.kinematics import finger_fk, link_point_jacobians
+from stages.hands.kinematics import ChainState, link_point_jacobians
 from stages.optim.cost import Residual, TripletBuilder
 
 
@@ -25,6 +25,18 @@ class Obstacle:
     geom: Any
     R: np.ndarray  # (K, 3, 3)
     p: np.ndarray  # (K, 3)
+    #: broad phase: a sphere of this radius about p holds the body (None: unbounded)
+    radius: float | None = None
+    #: broad phase for a half-space n . x <= d
+    plane: tuple[np.ndarray, float] | None = None
+
+    def far(self, k: int, centre: np.ndarray, radius: float, eps: float) -> bool:
+        if self.radius is not None:
+            return float(np.linalg.norm(centre - self.p[k])) > self.radius + radius + eps
+        if self.plane is not None:
+            n, d = self.plane
+            return float(n @ centre - d) > radius + eps  # well on the free side
+        return False
 
 
 @dataclass
@@ -34,22 +46,23 @@ class _Body:
     geom: Any
     R: np.ndarray
     p: np.ndarray
+    radius: float  # of a sphere about p that holds the body (broad phase)
 
 
 def _bodies(s: Any, k: int) -> list[_Body]:
-    m = s.model
     out = []
-    for i, v in enumerate(s.vars):
-        fin = m.finger(i, v)
-        st = finger_fk(fin, v["q"][k:k + 1])
+    for i in range(len(s.vars)):
+        fin, st = s.finger_models[i], s.chain[i]
         for j in range(fin.joints):
             L = float(fin.lengths[j])
             if L <= 1e-6:
                 continue
             g, R0, p0 = col.capsule_x(fin.link_radius, L)
-            R = st.R[0, j]
-            out.append(_Body(i, j, g, R @ R0, st.o[0, j] + R @ p0))
-        out.append(_Body(i, fin.joints, col.sphere(fin.tip_radius), np.eye(3), st.tip[0]))
+            R = st.R[k, j]
+            out.append(_Body(i, j, g, R @ R0, st.o[k, j] + R @ p0,
+                             0.5 * L + fin.link_radius))
+        out.append(_Body(i, fin.joints, col.sphere(fin.tip_radius), np.eye(3), st.tip[k],
+                         fin.tip_radius))
     return out
 
 
@@ -59,35 +72,40 @@ class Collision:
     def __init__(self, obstacles: list[Obstacle]) -> None:
         self.obstacles = obstacles
 
-    def _point_jac(self, s: Any, body: _Body, k: int, w: np.ndarray) -> dict[str, np.ndarray]:
-        m = s.model
-        v = s.vars[body.finger]
-        fin = m.finger(body.finger, v)
-        link = min(body.link, fin.joints - 1)
-        if body.link >= fin.joints:
-            along = np.ones(1)
-        else:
-            st = finger_fk(fin, v["q"][k:k + 1])
-            d = st.R[0, link, :, 0]
-            L = max(float(fin.lengths[link]), 1e-12)
-            along = np.clip([(w - st.o[0, link]) @ d / L], 0.0, 1.0)
-        return link_point_jacobians(fin, v["q"][k:k + 1], v["a"], link, w[None], along)
-
-    def _add(self, tb: TripletBuilder, s: Any, row: int, body: _Body, k: int, w: np.ndarray,
-             coef: np.ndarray) -> None:
-        """coef (3,) = dr/dw for the witness w on ``body`` at keyframe k."""
-        o = s.offs[body.finger]
-        kj = s.model.fingers[body.finger].joints
-        D = self._point_jac(s, body, k, w)
-        r = np.array([row])
-        tb.add(r, np.array([o["b"]]), (coef @ D["b"][0])[None, None])
-        tb.add(r, np.array([o["a"]]), (coef @ D["a"][0].reshape(3, 3 * kj))[None, None])
-        tb.add(r, np.array([o["l"]]), (coef @ D["l"][0])[None, None])
-        tb.add(r, np.array([o["q"] + kj * k]), (coef @ D["q"][0])[None, None])
+    @staticmethod
+    def _flush(tb: TripletBuilder, s: Any, pending: list) -> None:
+        """Jacobian rows of all witnesses, batched per (finger, link): d r = coef . d w."""
+        groups: dict[tuple[int, int], list] = {}
+        for item in pending:
+            groups.setdefault((item[0], item[1]), []).append(item)
+        for (i, link_body), items in groups.items():
+            fin, full, v = s.finger_models[i], s.chain[i], s.vars[i]
+            kj = fin.joints
+            ks = np.array([it[2] for it in items])
+            W = np.array([it[3] for it in items])
+            coef = np.array([it[4] for it in items])
+            rows = np.array([it[5] for it in items])
+            link = min(link_body, kj - 1)
+            st = ChainState(full.R[ks], full.o[ks], full.w[ks], full.tip[ks], full.R_tip[ks])
+            if link_body >= kj:
+                along = np.ones(len(ks))
+            else:
+                d = st.R[:, link, :, 0]
+                L = max(float(fin.lengths[link]), 1e-12)
+                along = np.clip(np.einsum("bi,bi->b", W - st.o[:, link], d) / L, 0.0, 1.0)
+            D = link_point_jacobians(fin, v["q"][ks], v["a"], link, W, along, state=st)
+            o = s.offs[i]
+            B = len(ks)
+            tb.add(rows, np.full(B, o["b"]), np.einsum("bi,bij->bj", coef, D["b"])[:, None])
+            tb.add(rows, np.full(B, o["a"]),
+                   np.einsum("bi,bij->bj", coef, D["a"].reshape(B, 3, 3 * kj))[:, None])
+            tb.add(rows, np.full(B, o["l"]), np.einsum("bi,bij->bj", coef, D["l"])[:, None])
+            tb.add(rows, o["q"] + kj * ks, np.einsum("bi,bij->bj", coef, D["q"])[:, None])
 
     def evaluate(self, s: Any, jac: bool) -> Residual:
         m = s.model
         res, tb, row = [], TripletBuilder(), 0
+        pending: list = []  # (finger, link, keyframe, witness, coef, row)
         for k in range(m.K):
             bodies = _bodies(s, k)
             pairs = []
@@ -101,6 +119,11 @@ class Collision:
                         continue  # the first link starts on the palm
                     pairs.append((A, ob))
             for A, B in pairs:
+                if (B.far(k, A.p, A.radius, m.eps) if isinstance(B, Obstacle)
+                        else np.linalg.norm(A.p - B.p) > A.radius + B.radius + m.eps):
+                    res.append(0.0)  # far apart: g = 0 with zero slope
+                    row += 1
+                    continue
                 if isinstance(B, Obstacle):
                     c = col.query(A.geom, col.transform(A.R, A.p), B.geom,
                                   col.transform(B.R[k], B.p[k]))
@@ -110,8 +133,10 @@ class Collision:
                 r, d = sqrt_g(np.array([c.penetration]), m.eps)
                 res.append(r[0])
                 if jac and d[0] != 0.0:
-                    self._add(tb, s, row, A, k, c.point1, d[0] * c.normal)
+                    pending.append((A.finger, A.link, k, c.point1, d[0] * c.normal, row))
                     if not isinstance(B, Obstacle):
-                        self._add(tb, s, row, B, k, c.point2, -d[0] * c.normal)
+                        pending.append((B.finger, B.link, k, c.point2, -d[0] * c.normal, row))
                 row += 1
+        if jac and pending:
+            self._flush(tb, s, pending)
         return tb.residual(np.asarray(res, dtype=float))

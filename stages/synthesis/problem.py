@@ -126,10 +126,12 @@ class SynthesisState:
         self.model = model
         self.vars = model.split(x)
         self.offs = model.offsets()
-        self.p, self.R_tip, self.dp = [], [], []
+        self.p, self.R_tip, self.dp, self.chain, self.finger_models = [], [], [], [], []
         for i, v in enumerate(self.vars):
             fin = model.finger(i, v)
             st = finger_fk(fin, v["q"])
+            self.chain.append(st)
+            self.finger_models.append(fin)
             p = tip_point(st, v["u"])
             mj = morphology_jacobians(fin, v["q"], axes_raw=v["a"], offset_local=v["u"])
             self.p.append(p)
