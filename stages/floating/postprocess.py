@@ -66,9 +66,10 @@ class FrameForces:
         total = cp.sum(self.f, axis=0)
         moment = sum(self.arm[j] @ self.f[j] for j in range(N))
         cons.append(cp.hstack([total, moment / length]) + self.s == self.wrench)
-        # forces in units of the object's weight, so the penalty means the same for any mass
-        obj = (cp.sum_squares(self.f - self.f_ref) / force_scale**2
-               + PENALTY * cp.norm1(self.s) / force_scale)
+        # the variables are forces in units of the task's force scale (a 5 g pencil and a
+        # 100 g ball give the solver the same numbers); solve() converts in and out
+        self.force_scale = float(force_scale)
+        obj = cp.sum_squares(self.f - self.f_ref) + PENALTY * cp.norm1(self.s)
         self.problem = cp.Problem(cp.Minimize(obj), cons)
 
     def solve(self, active, axis, tangent, arm, f_ref, wrench):
@@ -79,16 +80,17 @@ class FrameForces:
             self.axis[j].value = axis[j]
             self.tangent[j].value = tangent[j]
             self.arm[j].value = arm[j]
-        self.f_ref.value = f_ref
-        self.wrench.value = np.concatenate([wrench[:3], wrench[3:] / self.length])
+        fs = self.force_scale
+        self.f_ref.value = f_ref / fs
+        self.wrench.value = np.concatenate([wrench[:3], wrench[3:] / self.length]) / fs
         try:
             self.problem.solve(solver=cp.CLARABEL)
         except cp.error.SolverError:
             return None, np.full(6, np.inf), "solver_error"
         if self.f.value is None:
             return None, np.full(6, np.inf), str(self.problem.status)
-        f = np.where(active[:, None], self.f.value, 0.0)
-        slack = self.s.value.copy()
+        f = np.where(active[:, None], self.f.value * fs, 0.0)
+        slack = self.s.value.copy() * fs
         slack[3:] *= self.length
         return f, slack, str(self.problem.status)
 
