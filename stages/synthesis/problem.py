@@ -153,6 +153,19 @@ def _vec_rows(n: int, width: int) -> np.ndarray:
     return width * np.arange(n)
 
 
+def _add_point_blocks(tb: TripletBuilder, rows: np.ndarray, o: dict, k: int, d: dict,
+                      frames: np.ndarray, scale: np.ndarray) -> None:
+    """scale * d p / d x of the contact points at ``frames`` into rows (one 3-row block per
+    frame): the morphology columns are shared, q and u are the frame's own."""
+    B = len(frames)
+    sc = scale[:, None, None]
+    tb.add(rows, np.full(B, o["b"]), sc * d["b"][frames])
+    tb.add(rows, np.full(B, o["a"]), sc * d["a"][frames].reshape(B, 3, 3 * k))
+    tb.add(rows, np.full(B, o["l"]), sc * d["l"][frames])
+    tb.add(rows, o["q"] + k * frames, sc * d["q"][frames])
+    tb.add(rows, o["u"] + 3 * frames, sc * d["u"][frames])
+
+
 class EeTarget:
     name = "eeTarget"
 
@@ -164,14 +177,8 @@ class EeTarget:
             w = np.sqrt(np.clip(m.c[:, i], 0.0, 1.0))
             rs.append((w[:, None] * (s.p[i] - m.targets[:, i])).ravel())
             if jac:
-                rows = row + _vec_rows(K, 3)
-                k = m.fingers[i].joints
-                d = s.dp[i]
-                tb.add(rows, np.full(K, o["b"]), w[:, None, None] * d["b"])
-                tb.add(rows, np.full(K, o["a"]), w[:, None, None] * d["a"].reshape(K, 3, 3 * k))
-                tb.add(rows, np.full(K, o["l"]), w[:, None, None] * d["l"])
-                tb.add(rows, o["q"] + k * np.arange(K), w[:, None, None] * d["q"])
-                tb.add(rows, o["u"] + 3 * np.arange(K), w[:, None, None] * d["u"])
+                _add_point_blocks(tb, row + _vec_rows(K, 3), o, m.fingers[i].joints, s.dp[i],
+                                  np.arange(K), w)
             row += 3 * K
         return tb.residual(np.concatenate(rs))
 
@@ -269,17 +276,10 @@ class FingerAcceleration:
             acc = coef[:, 0, None] * P[:-2] + coef[:, 1, None] * P[1:-1] + coef[:, 2, None] * P[2:]
             rs.append((w[:, None] * acc).ravel())
             if jac:
-                k = m.fingers[i].joints
                 rows = row + _vec_rows(K - 2, 3)
-                d = s.dp[i]
                 for off in range(3):
-                    kk = np.arange(K - 2) + off
-                    sc = (w * coef[:, off])[:, None, None]
-                    tb.add(rows, np.full(K - 2, o["b"]), sc * d["b"][kk])
-                    tb.add(rows, np.full(K - 2, o["a"]), sc * d["a"][kk].reshape(K - 2, 3, 3 * k))
-                    tb.add(rows, np.full(K - 2, o["l"]), sc * d["l"][kk])
-                    tb.add(rows, o["q"] + k * kk, sc * d["q"][kk])
-                    tb.add(rows, o["u"] + 3 * kk, sc * d["u"][kk])
+                    _add_point_blocks(tb, rows, o, m.fingers[i].joints, s.dp[i],
+                                      np.arange(K - 2) + off, w * coef[:, off])
             row += 3 * (K - 2)
         return tb.residual(np.concatenate(rs))
 
