@@ -7,6 +7,7 @@ Mass properties come from the shape and a density (:meth:`Shape.mass_properties`
 """
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -21,34 +22,39 @@ def _unit(v: np.ndarray, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.where(ok, v / np.where(ok, n, 1.0), fallback), n[..., 0]
 
 
-class Shape:
+class Shape(ABC):
     kind = "shape"
 
+    @abstractmethod
     def project(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        raise NotImplementedError  # abstract
+        ...
 
     def signed_distance(self, p: np.ndarray) -> np.ndarray:
         return self.project(p)[2]
 
+    @abstractmethod
     def normal_jacobian(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The outward normal n(p) of :meth:`project` (the gradient of the signed distance)
         and its derivative dn/dp (..., 3, 3), the Hessian of the signed distance."""
-        raise NotImplementedError  # abstract
+        ...
 
+    @abstractmethod
     def volume(self) -> float:
-        raise NotImplementedError  # abstract
+        ...
 
+    @abstractmethod
     def unit_inertia(self) -> np.ndarray:
         """Inertia (3x3, object frame, about the centre of mass) per unit mass."""
-        raise NotImplementedError  # abstract
+        ...
 
     def mass_properties(self, density: float) -> tuple[float, np.ndarray]:
         m = density * self.volume()
         return m, m * self.unit_inertia()
 
+    @abstractmethod
     def bounding_radius(self) -> float:
         """Largest distance from the centre of mass to the surface."""
-        raise NotImplementedError  # abstract
+        ...
 
     def describe(self) -> dict[str, Any]:
         return {"kind": self.kind}
