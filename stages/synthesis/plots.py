@@ -22,11 +22,11 @@ def keyframe_figure(out: Path, hand: Any, q: np.ndarray, P: Any, shape: Any, tit
     cols = min(4, len(idx))
     rows = int(np.ceil(len(idx) / cols))
     fig = plt.figure(figsize=(3.2 * cols, 3.2 * rows))
-    verts, _ = surface_mesh(shape, 10)
+    verts, _ = surface_mesh(shape, 14)
     for n, k in enumerate(idx):
         ax = fig.add_subplot(rows, cols, n + 1, projection="3d")
         obj = P.object_p[k] + verts @ P.object_R[k].T
-        ax.scatter(*obj.T, s=1, color="0.6", alpha=0.4)
+        ax.scatter(*obj.T, s=3, color="0.55", alpha=0.5, depthshade=False)
         for j, (f, s) in enumerate(zip(hand.fingers, hand.q_slices())):
             st = finger_fk(f, q[k:k + 1, s])
             chain = np.vstack([st.o[0], st.tip[0]])
