@@ -311,3 +311,14 @@ def test_rpy_round_trip_at_gimbal_lock():
         q = so3.from_rpy(np.array([0.4, pitch, -1.1]))
         back = so3.from_rpy(so3.to_rpy(q))
         assert so3.quatdist(back, q) < 1e-7
+
+
+@pytest.mark.parametrize("shape", [Egg(0.025, 0.04), Ellipsoid(np.array([0.04, 0.03, 0.02])),
+                                   Box(np.array([0.03, 0.02, 0.01]))], ids=lambda s: s.kind)
+def test_surface_equals_project_and_normal_jacobian(shape):
+    p = rng.normal(size=(50, 3)) * 0.04
+    x, n, d, J = shape.surface(p)
+    x0, n0, d0 = shape.project(p)
+    n1, J1 = shape.normal_jacobian(p)
+    assert np.allclose(x, x0) and np.allclose(n, n0) and np.allclose(d, d0)
+    assert np.allclose(n, n1) and np.allclose(J, J1)

@@ -151,8 +151,7 @@ class FloatingState:
         pad = np.vstack([self.p[:1], self.p, self.p[-1:]])
         self.acc = (pad[2:] - 2 * pad[1:-1] + pad[:-2]) / dt**2
         # contact geometry in the object frame
-        self.closest, n_b, self.sd = model.shape.project(self.r)
-        self.n_b, self.dn_b = model.shape.normal_jacobian(self.r)
+        self.closest, self.n_b, self.sd, self.dn_b = model.shape.surface(self.r)
         self.sqc = np.sqrt(np.maximum(self.c, 0.0) + model.eta)
 
     # ------------------------------------------------------------ derivative helpers

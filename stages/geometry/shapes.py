@@ -38,6 +38,14 @@ class Shape(ABC):
         and its derivative dn/dp (..., 3, 3), the Hessian of the signed distance."""
         ...
 
+    def surface(self, p: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`project` and the normal's derivative together (closest, normal, signed
+        distance, dn/dp); shapes whose projection is iterative share it between the two."""
+        x, _, d = self.project(p)
+        n, J = self.normal_jacobian(p)
+        return x, n, d, J
+
     @abstractmethod
     def volume(self) -> float:
         ...
@@ -301,11 +309,11 @@ def _ellipsoid_project(p: np.ndarray, e: np.ndarray, iters: int = 100, with_den:
     return x, n, np.where(inside, -d, d)
 
 
-def _ellipsoid_normal_jacobian(p: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _ellipsoid_surface(p: np.ndarray, e: np.ndarray):
     """dn/dp for the ellipsoid: x = a p with a_i = e_i^2/(t + e_i^2) and the constraint
     sum (x_i/e_i)^2 = 1 give dx/dp = diag(a) - u u^T / D, u = x/(t + e^2),
     D = sum x_i^2 / (e_i^2 (t + e_i^2)); then n = normalize(x / e^2)."""
-    x, n, _, den = _ellipsoid_project(p, e, with_den=True)
+    x, n, sd, den = _ellipsoid_project(p, e, with_den=True)
     e2 = e * e
     a = e2 / den
     u = x / den
@@ -314,7 +322,7 @@ def _ellipsoid_normal_jacobian(p: np.ndarray, e: np.ndarray) -> tuple[np.ndarray
     gvec = x / e2
     gnorm = np.linalg.norm(gvec, axis=-1)
     J = _tangent(n) @ (dx / e2[..., :, None]) / gnorm[..., None, None]
-    return n, J
+    return x, n, sd, J
 
 
 @dataclass
@@ -329,7 +337,10 @@ class Ellipsoid(Shape):
         return _ellipsoid_project(p, self.semi_axes)
 
     def normal_jacobian(self, p):
-        return _ellipsoid_normal_jacobian(p, self.semi_axes)
+        return self.surface(p)[1::2]
+
+    def surface(self, p):
+        return _ellipsoid_surface(p, self.semi_axes)
 
     def volume(self):
         return 4.0 / 3.0 * np.pi * float(np.prod(self.semi_axes))
@@ -376,13 +387,18 @@ class Egg(Shape):
         return x + self.offset, np.where(top, ne, n_s), np.where(top[..., 0], de, ds)
 
     def normal_jacobian(self, p):
+        return self.surface(p)[1::2]
+
+    def surface(self, p):
         q = self.to_egg(p)
         a, b = self.top_semi_axis, self.radius
-        ne, Je = _ellipsoid_normal_jacobian(q, np.array([b, b, a]))
+        xe, ne, de, Je = _ellipsoid_surface(q, np.array([b, b, a]))
         n_s, rho = _unit(q, np.array([0.0, 0.0, -1.0]))
         Js = _tangent(n_s) / np.maximum(rho, _TINY)[..., None, None]
         top = q[..., 2] >= 0
-        return (np.where(top[..., None], ne, n_s), np.where(top[..., None, None], Je, Js))
+        x = np.where(top[..., None], xe, b * n_s) + self.offset
+        return (x, np.where(top[..., None], ne, n_s), np.where(top, de, rho - b),
+                np.where(top[..., None, None], Je, Js))
 
     def volume(self):
         a, b = self.top_semi_axis, self.radius
