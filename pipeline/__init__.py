@@ -2,3 +2,9 @@
 
 It knows no robotics. Stages are found through the DAG configuration (``conf/pipeline``).
 """
+
+from omegaconf import OmegaConf as _OmegaConf
+
+if not _OmegaConf.has_resolver("eq"):
+    # ${eq:a,b}: whether two config values are equal (used to switch DAG stages on a group)
+    _OmegaConf.register_new_resolver("eq", lambda a, b: str(a) == str(b))

@@ -63,6 +63,8 @@ class Dag:
     def from_config(cls, spec: Mapping) -> "Dag":
         stages = {}
         for name, s in (spec or {}).items():
+            if not s.get("enabled", True):
+                continue
             key = f"pipeline.stages.{name}"
             check_target(s.get("_target_"), f"{key}._target_")
             stages[name] = Stage(name, s["_target_"], tuple(s.get("needs") or ()),

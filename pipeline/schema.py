@@ -152,6 +152,9 @@ class StageSpec:
     reads: List[str] = field(default_factory=list)
     #: metrics shown on the stage's line
     summary: List[str] = field(default_factory=list)
+    #: false leaves the stage out of the graph (an interpolation such as
+    #: ``${eq:${hand.stage},synthesis}`` lets another config group choose)
+    enabled: bool = True
 
 
 @dataclass

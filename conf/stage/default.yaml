@@ -55,6 +55,8 @@ synthesis:
   max_joints: 5
   starts: 2
   iterations: 60
+  # further iterations for the best design when it is still short at the joint cap
+  polish_iterations: 120
   # a finger grows a joint while its tracking (m) or controllability ratio exceeds these
   track_tol: 0.002
   ratio_tol: 0.05

@@ -14,3 +14,5 @@ task:
     - [0.03, 0.0, 0.0]
     - [-0.03, 0.0, 0.0]
     - [0.0, 0.0, -0.03]
+  # a palm wide enough for the fingers to stand clear of the box's corners as it turns
+  base: {pos: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0], radius: 0.08}

@@ -94,6 +94,49 @@ def inverse_kinematics(f: Finger, target: Sequence[float], q_nominal: np.ndarray
     return out
 
 
+def _dls(fin: Finger, target: np.ndarray, q: np.ndarray, iterations: int,
+         damping: float, max_step: float = 0.3) -> tuple[np.ndarray, float]:
+    for _ in range(iterations):
+        st = finger_fk(fin, q[None])
+        e = target - st.tip[0]
+        if e @ e < 1e-14:
+            break
+        J = point_jacobian(st, st.tip, fin)[0]
+        dq = J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(3), e)
+        dq *= min(1.0, max_step / max(float(np.abs(dq).max()), 1e-12))  # stay in the linear range
+        q = np.clip(q + dq, fin.q_min, fin.q_max)
+    return q, float(np.linalg.norm(target - finger_fk(fin, q[None]).tip[0]))
+
+
+def track_ik(fin: Finger, targets: np.ndarray, rng: np.random.Generator,
+             q_start: np.ndarray | None = None, iterations: int = 60, damping: float = 1e-3,
+             restarts: int = 6, anchors: dict[int, np.ndarray] | None = None) -> np.ndarray:
+    """Joint coordinates (K, dof) putting the fingertip centre on ``targets`` (K, 3) in turn:
+    damped least squares inside the joint limits, each target warm-started from the pose
+    before (so the poses follow each other, as a finger must; the first from ``q_start``, and
+    target k from ``anchors[k]`` where given); where that start stalls, random starts, and of
+    those that reach, the pose nearest the previous one is kept (failing all, the nearest
+    miss)."""
+    q = np.zeros((len(targets), fin.dof))
+    cur = np.clip(np.zeros(fin.dof) if q_start is None else q_start, fin.q_min, fin.q_max)
+    anchors = anchors or {}
+    for kk, target in enumerate(targets):
+        if kk in anchors:
+            cur = np.clip(anchors[kk], fin.q_min, fin.q_max)
+        best, err = _dls(fin, target, cur.copy(), iterations, damping)
+        if err > REACH_TOL:
+            cands = [(err, best)]
+            for _ in range(restarts):
+                start = fin.q_min + (fin.q_max - fin.q_min) * rng.uniform(size=fin.dof)
+                cand, e = _dls(fin, target, start, iterations, damping)
+                cands.append((e, cand))
+            reached = [c for e, c in cands if e <= REACH_TOL]
+            best = (min(reached, key=lambda c: float(np.abs(c - cur).sum())) if reached
+                    else min(cands, key=lambda ec: ec[0])[1])
+        q[kk] = cur = best
+    return q
+
+
 def joint_torques(hand: Hand, q: np.ndarray, forces: np.ndarray,
                   offsets: np.ndarray | None = None) -> np.ndarray:
     """tau = sum_k J_k^T F_k: the joint torques (B, nq) that balance the forces F_k (B,

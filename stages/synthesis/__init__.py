@@ -70,7 +70,7 @@ def run(ctx: Any) -> dict[str, Any]:
     ctx.write_json("morphology.json", {**hand.to_dict(), "base_pos": base_p.tolist(),
                                        "base_quat": base_q.tolist()})
     ctx.path("attempts.json").write_text(json.dumps(
-        [{"round": a.round, "seed": a.seed, "joints": a.dofs, "cost": a.cost,
+        [{"round": a.round, "seed": a.seed, "variant": a.variant, "joints": a.dofs, "cost": a.cost,
           "tracking_max_m": max(a.tracking), "controllability_max": max(a.ratio)}
          for a in attempts], indent=2) + "\n")
     obst = obstacles(P, shape, task.get("table"))

@@ -8,7 +8,7 @@ import numpy as np
 
 from stages.geometry import so3
 from stages.hands import collision as col
-from stages.hands.analysis import inverse_kinematics
+from stages.hands.analysis import track_ik
 from stages.hands.kinematics import finger_fk, tip_point
 from stages.hands.morphology import Finger, Hand
 from stages.optim.cost import CostSum
@@ -86,11 +86,34 @@ def _base_frame(direction: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return so3.from_matrix(np.stack([x, np.cross(z, x), z], axis=1))
 
 
+def sweep_axis(points: np.ndarray, min_spread: float = 0.005
+               ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The plane a contact path lies nearest to and the centre of the circle through it, when
+    the path sweeps round (its second principal extent above ``min_spread``): a first joint
+    about that normal carries the fingertip along the sweep. None for a path that stays near
+    a point or a line."""
+    mean = points.mean(axis=0)
+    d = points - mean
+    _, sv, vt = np.linalg.svd(d, full_matrices=False)
+    if len(sv) < 3 or sv[1] / np.sqrt(len(points)) < min_spread:
+        return None
+    uv = d @ vt[:2].T  # in-plane coordinates; circle u^2 + v^2 = 2 a u + 2 b v + k
+    A = np.column_stack([2 * uv, np.ones(len(uv))])
+    sol = np.linalg.lstsq(A, (uv**2).sum(axis=1), rcond=None)[0]
+    return vt[2], mean + sol[:2] @ vt[:2]
+
+
 def initial_fingers(P: PlanInPalm, dofs: Sequence[int], params: Mapping[str, Any],
-                    palm_radius: float, rng: np.random.Generator
+                    palm_radius: float, rng: np.random.Generator, variant: int = 0
                     ) -> tuple[list[FingerSpec], list[dict[str, np.ndarray]]]:
-    """A straight-ish finger per contact: base on the palm under the contact's mean position,
-    pointing at it; IK puts the tip sphere just outside the object at each keyframe."""
+    """A straight-ish finger per contact, pointing from its base at the contact's mean
+    position, IK putting the tip sphere just outside the object at each keyframe.
+
+    Variant 0 puts the base under the mean contact, an abduction then flexion joints.
+    Variants 1 and 2 are for contacts that sweep round (a turned object): the first joint
+    turns about the normal of the sweep's plane and the others flex in the plane of that axis
+    and the finger; the base goes out to the palm's rim (1), or near the foot of the sweep's
+    own axis on the palm, offset towards the contact (2)."""
     r_tip = float(params["tip_radius"])
     r_link = float(params["link_radius"])
     q_lim = np.radians(float(params["joint_limit_deg"]))
@@ -101,8 +124,18 @@ def initial_fingers(P: PlanInPalm, dofs: Sequence[int], params: Mapping[str, Any
         mean = centres.mean(axis=0)
         xy = mean[:2]
         rho = np.linalg.norm(xy)
+        sweep = sweep_axis(P.targets[:, i]) if variant in (1, 2) else None
+        n_sweep = None if sweep is None else sweep[0]
         base = np.zeros(3)
-        base[:2] = xy * min(1.0, 0.8 * palm_radius / max(rho, 1e-9))
+        if sweep is None:
+            base[:2] = xy * min(1.0, 0.8 * palm_radius / max(rho, 1e-9))
+        elif variant == 1:
+            base[:2] = xy * 0.95 * palm_radius / max(rho, 1e-9)
+        else:
+            n, centre = sweep
+            foot = centre - (centre[2] / n[2]) * n if abs(n[2]) > 0.3 else centre
+            off = xy - foot[:2]
+            base[:2] = foot[:2] + 0.4 * palm_radius * off / max(np.linalg.norm(off), 1e-9)
         base[:2] += 0.002 * rng.normal(size=2)
         reach = centres - base
         direction = reach.mean(axis=0)
@@ -110,6 +143,12 @@ def initial_fingers(P: PlanInPalm, dofs: Sequence[int], params: Mapping[str, Any
             direction[2] = side * 1e-3
         quat = _base_frame(direction, rng)
         axes = np.array([[0.0, 0.0, 1.0]] + [[0.0, -1.0, 0.0]] * (k - 1))
+        if n_sweep is not None:
+            first = so3.to_matrix(quat).T @ n_sweep  # in the base frame
+            flex = np.cross(first, [1.0, 0.0, 0.0])
+            axes[0] = first
+            if np.linalg.norm(flex) > 0.2:
+                axes[1:] = flex / np.linalg.norm(flex)
         axes = axes + 0.1 * rng.normal(size=axes.shape)
         total = 1.15 * float(np.linalg.norm(reach, axis=1).max())
         lengths = np.full(k, total / k)
@@ -117,12 +156,7 @@ def initial_fingers(P: PlanInPalm, dofs: Sequence[int], params: Mapping[str, Any
                           np.full(k, float(params["tau_max"])), r_link, r_tip)
         fin = Finger(spec.name, base, quat, axes, lengths, spec.q_min, spec.q_max, spec.tau_max,
                      r_link, r_tip)
-        q = np.zeros((P.targets.shape[0], k))
-        prev = np.zeros(k)
-        for kk in range(len(q)):
-            q[kk] = inverse_kinematics(fin, centres[kk], q_nominal=prev, starts=2,
-                                       seed=int(rng.integers(1 << 30))).q
-            prev = q[kk]
+        q = track_ik(fin, centres, rng)
         st = finger_fk(fin, q)
         u = np.einsum("kji,kj->ki", st.R_tip, P.targets[:, i] - st.tip)
         n = np.linalg.norm(u, axis=1, keepdims=True)
@@ -161,6 +195,7 @@ class Attempt:
     ratio: list[float]
     x: np.ndarray = field(repr=False, default=None)
     model: Any = field(repr=False, default=None)
+    variant: int = 0  # initial morphology (see initial_fingers)
 
 
 def make_cost(weights: Mapping[str, float], obst: list[Obstacle]) -> CostSum:
@@ -194,9 +229,14 @@ def evaluate_design(model: SynthesisModel, x: np.ndarray) -> tuple[list[float], 
 
 def solve_design(P: PlanInPalm, shape: Any, table: Any, dofs: Sequence[int],
                  params: Mapping[str, Any], palm_radius: float, force_scale: float, seed: int,
-                 iterations: int) -> Attempt:
+                 iterations: int, variant: int = 0,
+                 start: tuple[list[FingerSpec], list[dict[str, np.ndarray]]] | None = None
+                 ) -> Attempt:
+    """One continuous solve from an initial morphology (``variant`` of initial_fingers, or a
+    given ``start``, variant -1)."""
     rng = np.random.default_rng(seed)
-    specs, blocks = initial_fingers(P, dofs, params, palm_radius, rng)
+    specs, blocks = start if start is not None else initial_fingers(P, dofs, params,
+                                                                    palm_radius, rng, variant)
     model = SynthesisModel(specs, P.times, P.targets, P.c, l_min=float(params["l_min"]),
                            palm_radius=palm_radius, eps=float(params["eps"]), forces=P.forces,
                            force_scale=force_scale, lam=float(params["lam"]))
@@ -210,7 +250,33 @@ def solve_design(P: PlanInPalm, shape: Any, table: Any, dofs: Sequence[int],
                                                            jac),
                               x0, lo, None, max_iterations=iterations, ftol=1e-10, gtol=1e-14)
     track, ratio = evaluate_design(model, res.x)
-    return Attempt(0, seed, list(dofs), res.cost, track, ratio, res.x, model)
+    return Attempt(0, seed, list(dofs), res.cost, track, ratio, res.x, model, variant)
+
+
+def grown(best: Attempt, grow: Sequence[int], rng: np.random.Generator
+          ) -> tuple[list[FingerSpec], list[dict[str, np.ndarray]]]:
+    """The best design with a joint added at the middle of the last segment of each finger in
+    ``grow``: at zero angle about the last joint's axis, so the hand starts where it was and
+    the optimiser has one more joint to use."""
+    model = best.model
+    specs, blocks = [], []
+    for i, v in enumerate(model.split(best.x)):
+        spec = model.fingers[i]
+        v = {k: np.array(a, copy=True) for k, a in v.items()}
+        if i in grow:
+            k = spec.joints
+            axis = v["a"][-1] + 0.05 * rng.normal(size=3)
+            v["a"] = np.vstack([v["a"], axis])
+            v["l"] = np.concatenate([v["l"][:-1], [0.5 * v["l"][-1]] * 2])
+            v["q"] = np.column_stack([v["q"], np.zeros(len(v["q"]))])
+            spec = FingerSpec(spec.name, k + 1, spec.base_quat,
+                              np.append(spec.q_min, spec.q_min[-1]),
+                              np.append(spec.q_max, spec.q_max[-1]),
+                              np.append(spec.tau_max, spec.tau_max[-1]), spec.link_radius,
+                              spec.tip_radius)
+        specs.append(spec)
+        blocks.append(v)
+    return specs, blocks
 
 
 def design_loop(P: PlanInPalm, shape: Any, table: Any, params: Mapping[str, Any],
@@ -227,10 +293,16 @@ def design_loop(P: PlanInPalm, shape: Any, table: Any, params: Mapping[str, Any]
     its = max(1, int(round(float(params["iterations"]) * iteration_scale)))
     attempts: list[Attempt] = []
     best = None
+    grow: list[int] = []
+    short: list[int] = []
     for rnd in range(cap - dofs[0] + 1):
         seeds = [seed * 1000 + rnd * 100 + s for s in range(starts)]
-        args = [(P, shape, table, tuple(dofs), params, palm_radius, force_scale, sd, its)
-                for sd in seeds]
+        args = [(P, shape, table, tuple(dofs), params, palm_radius, force_scale, sd, its, s % 3)
+                for s, sd in enumerate(seeds)]
+        if best is not None:  # the last round's best, grown, competes with the fresh starts
+            args.append((P, shape, table, tuple(dofs), params, palm_radius, force_scale,
+                         seeds[-1] + 1, its, -1,
+                         grown(best, grow, np.random.default_rng(seeds[-1] + 1))))
         results = (mapper or (lambda fn, xs: [fn(*a) for a in xs]))(solve_design, args)
         for a in results:
             a.round = rnd
@@ -239,14 +311,25 @@ def design_loop(P: PlanInPalm, shape: Any, table: Any, params: Mapping[str, Any]
         if log:
             log(f"round {rnd}: joints {dofs}, best cost {best.cost:.3e}, tracking "
                 f"{max(best.tracking) * 1e3:.2f} mm, controllability {max(best.ratio):.3f}")
-        grow = [i for i in range(N) if dofs[i] < cap
-                and (best.tracking[i] > float(params["track_tol"])
-                     or best.ratio[i] > float(params["ratio_tol"]))]
+        short = [i for i in range(N) if best.tracking[i] > float(params["track_tol"])
+                 or best.ratio[i] > float(params["ratio_tol"])]
+        grow = [i for i in short if dofs[i] < cap]
         if not grow:
             break
         for i in grow:
             dofs[i] += 1
     assert best is not None
+    polish = int(round(float(params.get("polish_iterations", 0)) * iteration_scale))
+    if polish > 0 and short:  # still short at the cap: continue the best solve
+        more = solve_design(P, shape, table, best.dofs, params, palm_radius, force_scale,
+                            best.seed, polish, -1, grown(best, [], np.random.default_rng(0)))
+        more.round = best.round + 1
+        attempts.append(more)
+        if log:
+            log(f"polish: best cost {more.cost:.3e}, tracking {max(more.tracking) * 1e3:.2f} mm,"
+                f" controllability {max(more.ratio):.3f}")
+        if more.cost < best.cost:
+            best = more
     return best, attempts
 
 

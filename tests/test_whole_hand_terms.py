@@ -1,0 +1,102 @@
+"""Whole-hand terms: every Jacobian against central finite differences at random states."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stages.geometry import so3
+from stages.geometry.shapes import Box, Sphere
+from stages.hands.morphology import Finger, Hand, random_hand
+from stages.optim.cost import check_jacobian
+from stages.whole_hand.collision_term import Collision, FixedBody
+from stages.whole_hand.problem import WholeHandModel, WholeHandState
+from stages.whole_hand.terms import HAND_TERMS, floating_terms
+from tests.test_floating_terms import random_model
+
+
+def coupled_hand(rng) -> Hand:
+    """A random hand whose second finger has two joints driven by one coordinate."""
+    hand = random_hand(rng, 2, dofs=[3, 3])
+    f = hand.fingers[1]
+    coupled = Finger(f.name, f.base_pos, f.base_quat, f.axes, f.lengths, f.q_min[:2],
+                     f.q_max[:2], f.tau_max[:2], f.link_radius, f.tip_radius,
+                     source=[0, 1, 1], ratio=[1.0, 1.0, 0.7])
+    return Hand("coupled", [hand.fingers[0], coupled])
+
+
+def random_problem(seed: int, shape=None, coupled: bool = False):
+    rng = np.random.default_rng(seed)
+    shape = shape or Sphere(0.04)
+    fm, xf = random_model(shape, seed, T=5, n_hand=2, n_env=1)
+    hand = coupled_hand(rng) if coupled else random_hand(rng, 2, dofs=[3, 2])
+    # held contact invariants; kept off 0 so that the floating terms' sqrt(max(c, 0) + eta)
+    # is differentiable both ways for the finite differences
+    c = np.where(rng.uniform(size=(fm.T, fm.N)) > 0.4, 0.95, 0.05)
+    c[:, 0] = 1.0
+    L = fm.layout
+    v = L.split(xf)
+    xf = L.join(v["p"], v["delta"], v["f"], v["r"], c)
+    model = WholeHandModel(fm, hand, so3.to_matrix(so3.normalize(rng.normal(size=4))),
+                           rng.normal(size=3) * 0.02, np.array([0, 1]), c, eps=0.01, lam=0.01)
+    q = rng.uniform(-1.5, 1.5, size=(fm.T, hand.nq))
+    u = rng.normal(size=(fm.T, 2, 3)) * 0.008
+    return model, model.join(xf, q, u)
+
+
+def _fun(term, model):
+    def fun(z):
+        res = term.evaluate(WholeHandState(model, z), True)
+        return res.r, res.jacobian(model.n)
+    return fun
+
+
+@pytest.mark.parametrize("coupled", [False, True], ids=["serial", "coupled"])
+@pytest.mark.parametrize("name", sorted(HAND_TERMS))
+def test_hand_term_jacobians(name, coupled):
+    for seed in range(3):
+        model, x = random_problem(seed, coupled=coupled)
+        fun = _fun(HAND_TERMS[name](), model)
+        r, J = fun(x)
+        assert r.size > 0 and J.shape == (r.size, model.n)
+        if name == "jointLimits":  # put some joints beyond their limits
+            x = x.copy()
+            x[model.Q(0):model.Q(0) + model.nq] = 1.1 * model.hand.q_max
+        err = check_jacobian(fun, x, h=1e-7, scale=np.ones_like(x))
+        assert err <= 1e-5, f"{name}, seed {seed}: relative error {err:.2e}"
+
+
+@pytest.mark.parametrize("name", ["linMomentum", "frictionCone", "ci_object"])
+def test_floating_terms_on_the_whole_hand_state(name):
+    model, x = random_problem(3)
+    fun = _fun(floating_terms()[name], model)
+    r, J = fun(x)
+    assert J.shape == (r.size, model.n)
+    assert J[:, model.n_floating:].nnz == 0  # they see only the floating variables
+    assert check_jacobian(fun, x, h=1e-7, scale=np.ones_like(x)) <= 1e-5
+
+
+@pytest.mark.parametrize("shape", [Sphere(0.03), Box(np.array([0.03, 0.02, 0.025]))],
+                         ids=lambda s: s.kind)
+def test_collision_jacobian_includes_the_moving_object(shape):
+    from stages.hands import collision as col
+
+    for seed in range(3):
+        model, x = random_problem(10 + seed, shape=shape)
+        model.eps = 0.01
+        # put the object among the fingers: its world position near the hand's links
+        s = WholeHandState(model, x)
+        L = model.floating.layout
+        x = x.copy()
+        centre = model.base_R @ s.chains[0].o[:, 1].mean(axis=0) + model.base_p
+        for t in range(model.T):
+            x[L.P(t):L.P(t) + 3] = centre
+        table = FixedBody("table", col.halfspace([0, 0, 1], 0.0), plane=(np.array([0, 0, 1.0]),
+                                                                        0.0))
+        model.obstacles = [table]
+        term = Collision(col.object_geometry(shape), shape.bounding_radius())
+        fun = _fun(term, model)
+        r, J = fun(x)
+        assert np.any(r > 0)
+        assert J[:, L.P(0):L.D(model.T)].nnz > 0  # the object's pose enters
+        err = check_jacobian(fun, x, h=1e-7, scale=np.ones_like(x))
+        assert err <= 1e-4, f"seed {seed}: relative error {err:.2e}"
