@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/synthesis.py [tasks=a,b] [profile=ci] [overrides ...]
 
-Runs motion, floating and synthesis (pipeline=with_synthesis) in a temporary outputs
+Runs motion, floating and synthesis (until=synthesis) in a temporary outputs
 directory and prints one row per task: seconds, joints per finger, tracking, penetration,
 controllability and whether the design is valid.
 """
@@ -33,7 +33,7 @@ def main(argv: list[str]) -> None:
     print(f"{'task':<28} {'seconds':>8} {'joints':<16} {'track mm':>9} {'pen mm':>8} "
           f"{'ctrl':>6}  valid")
     for t in tasks:
-        cfg = compose_config([f"task={t}", f"profile={profile}", "pipeline=with_synthesis",
+        cfg = compose_config([f"task={t}", f"profile={profile}", "until=synthesis",
                               f"paths.outputs={out}", "progress=false", *extra])
         import contextlib
         import io

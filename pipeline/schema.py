@@ -153,7 +153,7 @@ class StageSpec:
     #: metrics shown on the stage's line
     summary: List[str] = field(default_factory=list)
     #: false leaves the stage out of the graph (an interpolation such as
-    #: ``${eq:${hand.stage},synthesis}`` lets another config group choose)
+    #: ``${eq:${hand.kind},designed}`` lets another config group choose)
     enabled: bool = True
 
 

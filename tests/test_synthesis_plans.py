@@ -27,7 +27,7 @@ def outputs(tmp_path_factory) -> Path:
 
 
 def run(outputs: Path, task: str, *overrides: str):
-    cfg = compose_config([f"task={task}", "profile=ci", "pipeline=with_synthesis",
+    cfg = compose_config([f"task={task}", "profile=ci", "until=synthesis",
                           f"paths.outputs={outputs}", *overrides])
     return cfg, run_pipeline(cfg, prepare(cfg))
 

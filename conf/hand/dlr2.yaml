@@ -11,6 +11,8 @@
 # coupled medial and distal flexion (coordinate 2).
 name: dlr2
 kind: reference
+# the DAG stage that provides this hand
+stage: reference_hand
 density: 1500.0
 palm_radius: 0.08
 fingers:

@@ -11,6 +11,8 @@
 # of every digit is the palm frame; no coupling; torque limits of 2 N m.
 name: human
 kind: reference
+# the DAG stage that provides this hand
+stage: reference_hand
 builder: dh
 hand_length: 0.190
 hand_breadth: 0.090

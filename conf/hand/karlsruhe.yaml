@@ -15,6 +15,8 @@
 # 8 mm.
 name: karlsruhe
 kind: reference
+# the DAG stage that provides this hand
+stage: reference_hand
 density: 1200.0
 palm_radius: 0.06
 fingers:

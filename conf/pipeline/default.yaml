@@ -1,5 +1,7 @@
 # The DAG. Each stage: the callable that runs it (inside the `stages` package), the stages it
 # needs, and exactly the config nodes it reads (these and the upstream keys make its cache key).
+# The hand group chooses the hand's provider: mechanism synthesis for the designed hand, a
+# reference hand otherwise (`enabled` leaves the other out of the graph).
 stages:
   motion:
     _target_: stages.motion.run
@@ -11,6 +13,23 @@ stages:
     needs: [motion]
     reads: [task, object, stage.floating, profile.floating, seed]
     summary: [iterations, ne_force_max, friction_ratio_max, final_position_error, final_orientation_error_deg]
+  synthesis:
+    _target_: stages.synthesis.run
+    enabled: ${eq:${hand.kind},designed}
+    needs: [floating]
+    reads: [task, object, stage.synthesis, profile.synthesis, seed]
+    summary: [joints_total, tracking_max, penetration_max, controllability_max]
+  reference_hand:
+    _target_: stages.reference_hand.run
+    enabled: ${eq:${hand.kind},reference}
+    needs: [floating]
+    reads: [task, hand, seed]
+    summary: [fingers, joints_total, reach_miss_max]
+  whole_hand:
+    _target_: stages.whole_hand.run
+    needs: [motion, floating, "${hand.stage}"]
+    reads: [task, object, hand, stage.floating, stage.whole_hand, profile.whole_hand, seed]
+    summary: [iterations, tip_contact_distance_max, penetration_max, torque_ratio_max, ne_force_max]
 validators:
   - stages.tasks.validate.check_task
   - stages.hands.validate.check_hand

@@ -8,3 +8,5 @@ synthesis:
   # keyframes at least (contact changes are always keyframes)
   keyframes: 6
   iteration_scale: 1.0
+whole_hand:
+  iteration_scale: 1.0

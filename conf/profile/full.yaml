@@ -10,3 +10,5 @@ synthesis:
   # keyframes at least (contact changes are always keyframes)
   keyframes: 8
   iteration_scale: 1.0
+whole_hand:
+  iteration_scale: 1.0

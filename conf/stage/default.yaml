@@ -71,3 +71,38 @@ synthesis:
   # knot of the penalty g (m), damping of the force fit (m)
   eps: 0.0005
   lam: 0.001
+whole_hand:
+  # term weights (000 "Step 3"): the floating terms, then the hand's; 0 switches a term off.
+  # Momentum balance weighs ten times the floating stage's: the hand terms pull against it
+  weights:
+    task: 1.0e+5
+    ceTracking: 1.0e+4
+    linMomentum: 10.0
+    angMomentum: 1.0e+4
+    forceReg: 1.0e-3
+    frictionCone: 1.0e-2
+    ci_object: 1.0e+6
+    ci_environment: 1.0e+6
+    floatingContactAccel: 1.0e-7
+    accelerationRegularization: 1.0e-5
+    angularAccelerationRegularization: 1.0e-3
+    ci_finger: 1.0e+6
+    fingertipSurface: 1.0e+6
+    fingerFrictionCone: 1.0e-2
+    jacNull: 1.0e+1
+    torque: 1.0e-3
+    collision: 1.0e+6
+    fingerAcceleration: 1.0e-6
+    jointLimits: 1.0e+2
+    jointAcceleration: 1.0e-8
+    ci_object_slippage: 1.0e-2
+    ci_finger_slippage: 1.0e-2
+  iterations: 120
+  # knot of the penalty g (m), damping of the force fit (m)
+  eps: 0.0005
+  lam: 0.001
+  solver:
+    ftol: 1.0e-10
+    gtol: 1.0e-12
+    max_step: 0.5
+    curvature_floor: 1.0e-4

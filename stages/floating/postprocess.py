@@ -105,7 +105,9 @@ def tangent_basis(axis: np.ndarray) -> np.ndarray:
 
 
 def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torque: float,
-                c_keep: float = 0.05) -> PostResult:
+                c_keep: float = 0.05, fallback: bool = True) -> PostResult:
+    """``fallback`` false keeps the snapped contact set in every frame (the whole-hand stage,
+    whose lifted fingers are not at their plan points)."""
     L = model.layout
     v = {k: a.copy() for k, a in L.split(x).items()}
     c = (v["c"] > 0.5).astype(float)
@@ -135,7 +137,7 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
     for t in range(model.T):
         wrench = np.concatenate([force[t], torque[t]])
         tries = [c[t] > 0]
-        for more in (used[t] | tries[0], near[t] | used[t] | tries[0]):
+        for more in (used[t] | tries[0], near[t] | used[t] | tries[0]) if fallback else ():
             if (more & ~tries[-1]).any():
                 tries.append(more)
         best = None

@@ -16,6 +16,8 @@ from stages.geometry import so3
 
 TOPIC = "/scene"
 SCHEMA_NAME = "foxglove.SceneUpdate"
+TF_TOPIC = "/tf"
+TF_SCHEMA_NAME = "foxglove.FrameTransforms"
 
 
 def _obj(props: dict) -> dict:
@@ -147,8 +149,24 @@ def surface_mesh(shape: Any, resolution: int = 24) -> tuple[np.ndarray, np.ndarr
     return verts, faces
 
 
+#: foxglove.FrameTransforms: frames of moving bodies (links) that entities are placed in
+TF_SCHEMA = {
+    "title": TF_SCHEMA_NAME,
+    "type": "object",
+    "properties": {"transforms": _ARR(_obj({
+        "timestamp": _TIME, "parent_frame_id": {"type": "string"},
+        "child_frame_id": {"type": "string"}, "translation": _VEC3, "rotation": _QUAT}))},
+}
+
+
+def transform(t: float, parent: str, child: str, pos, q) -> dict:
+    return {"timestamp": stamp(t), "parent_frame_id": parent, "child_frame_id": child,
+            "translation": vec3(pos), "rotation": quat(q)}
+
+
 class SceneWriter:
-    """Writes one SceneUpdate per call of :meth:`frame`."""
+    """Writes one SceneUpdate per call of :meth:`frame` (and, with :meth:`transforms`,
+    FrameTransforms on ``/tf`` for entities placed in moving frames)."""
 
     def __init__(self, path: Path) -> None:
         from mcap.writer import Writer
@@ -160,7 +178,20 @@ class SceneWriter:
                                       data=json.dumps(SCHEMA).encode())
         self._cid = self._w.register_channel(topic=TOPIC, message_encoding="json",
                                              schema_id=sid)
+        self._tf = None
         self.count = 0
+
+    def transforms(self, t: float, transforms: Iterable[dict]) -> None:
+        if self._tf is None:
+            sid = self._w.register_schema(name=TF_SCHEMA_NAME, encoding="jsonschema",
+                                          data=json.dumps(TF_SCHEMA).encode())
+            self._tf = self._w.register_channel(topic=TF_TOPIC, message_encoding="json",
+                                                schema_id=sid)
+        ns = int(round(t * 1e9))
+        self._w.add_message(channel_id=self._tf, log_time=ns, publish_time=ns,
+                            data=json.dumps({"transforms": list(transforms)},
+                                            separators=(",", ":")).encode(),
+                            sequence=self.count)
 
     def frame(self, t: float, entities: Iterable[dict]) -> None:
         ns = int(round(t * 1e9))

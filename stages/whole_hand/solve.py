@@ -70,21 +70,29 @@ def contact_targets(model: WholeHandModel, xf: np.ndarray) -> np.ndarray:
 
 def initial_q(model: WholeHandModel, xf: np.ndarray, key_frames: np.ndarray,
               key_q: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Joint trajectories and fingertip contact points to start from: each finger in contact
-    tracks its contact by IK from frame to frame, restarted from the hand's keyframe pose at
-    every keyframe; fingers without a contact hold their first keyframe pose."""
+    """Joint trajectories and fingertip contact points to start from: the hand's keyframe
+    poses interpolated in time, and at every frame where a finger is in contact, IK from that
+    pose onto its contact (from the previous frame's pose when the hand has one keyframe
+    only); lifted fingers keep the interpolated pose (their plan point may be anywhere)."""
     rng = np.random.default_rng(seed)
     hand = model.hand
     T = model.T
     slices = hand.q_slices()
-    q = np.repeat(key_q[:1], T, axis=0).astype(float)
+    frames = np.arange(T)
+    q = np.stack([np.interp(frames, key_frames, key_q[:, a]) for a in range(hand.nq)],
+                 axis=1) if len(key_frames) > 1 else np.repeat(key_q[:1], T, axis=0)
+    q = q.astype(float)
     targets = contact_targets(model, xf)
-    u = np.zeros((T, model.Nh, 3))
     for j, i in enumerate(model.finger_of_contact):
         f, s = hand.fingers[int(i)], slices[int(i)]
-        anchors = {int(k): key_q[n, s] for n, k in enumerate(key_frames)}
-        q[:, s] = track_ik(f, targets[:, j], rng, q_start=key_q[0, s], anchors=anchors)
+        act = np.flatnonzero(model.c[:, j] > 0.5)
+        if not len(act):
+            continue
+        anchors = ({n: q[t, s] for n, t in enumerate(act)} if len(key_frames) > 1
+                   else {0: q[act[0], s]})
+        q[act, s] = track_ik(f, targets[act, j], rng, q_start=q[act[0], s], anchors=anchors)
     fs = FloatingState(model.floating, xf)
+    u = np.zeros((T, model.Nh, 3))
     for j, i in enumerate(model.finger_of_contact):
         f, s = hand.fingers[int(i)], slices[int(i)]
         st = finger_fk(f, q[:, s])
@@ -111,8 +119,8 @@ def bounds(model: WholeHandModel) -> tuple[np.ndarray, np.ndarray]:
 def variable_scale(model: WholeHandModel) -> np.ndarray:
     r_tip = min(f.tip_radius for f in model.hand.fingers)
     return np.concatenate([floating_scale(model.floating),
-                           np.full(model.T * model.nq, 0.1),
-                           np.full(3 * model.T * model.Nh, 0.3 * r_tip)])
+                           np.full(model.T * model.nq, 0.5),
+                           np.full(3 * model.T * model.Nh, r_tip)])
 
 
 def solve(model: WholeHandModel, x0: np.ndarray, params: Mapping[str, Any],
