@@ -11,8 +11,9 @@
 # h_r_b2,3 = (+-50 cos 30, -50 sin 30, -80) mm); each finger points down (base x = -z of C_h)
 # with its first joint about the outward radial direction (base z), so fingers 1..3 are the
 # same finger turned by 0, -120 and +120 degrees about the z axis of C_h. Not stated in 002
-# and chosen here: joint ranges of +-90 degrees, joint torque limits of 0.5 N m, link radius
-# 8 mm.
+# and chosen here: joint ranges of +-90 degrees (+-135 for the third joint, which 002's egg
+# grasp needs: its fingertips close to 35 mm from the hand axis), joint torque limits of
+# 0.5 N m, link radius 8 mm.
 name: karlsruhe
 kind: reference
 # the DAG stage that provides this hand
@@ -27,8 +28,8 @@ fingers:
     axes: [[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [0.0, -1.0, 0.0]]
     lengths: [0.020, 0.055, 0.054]
     limits_deg: true
-    q_min: [-90.0, -90.0, -90.0]
-    q_max: [90.0, 90.0, 90.0]
+    q_min: [-90.0, -90.0, -135.0]
+    q_max: [90.0, 90.0, 135.0]
     tau_max: [0.5, 0.5, 0.5]
     link_radius: 0.008
     tip_radius: 0.010
@@ -39,8 +40,8 @@ fingers:
     axes: [[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [0.0, -1.0, 0.0]]
     lengths: [0.020, 0.055, 0.054]
     limits_deg: true
-    q_min: [-90.0, -90.0, -90.0]
-    q_max: [90.0, 90.0, 90.0]
+    q_min: [-90.0, -90.0, -135.0]
+    q_max: [90.0, 90.0, 135.0]
     tau_max: [0.5, 0.5, 0.5]
     link_radius: 0.008
     tip_radius: 0.010
@@ -51,8 +52,8 @@ fingers:
     axes: [[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [0.0, -1.0, 0.0]]
     lengths: [0.020, 0.055, 0.054]
     limits_deg: true
-    q_min: [-90.0, -90.0, -90.0]
-    q_max: [90.0, 90.0, 90.0]
+    q_min: [-90.0, -90.0, -135.0]
+    q_max: [90.0, 90.0, 135.0]
     tau_max: [0.5, 0.5, 0.5]
     link_radius: 0.008
     tip_radius: 0.010

@@ -97,12 +97,12 @@ whole_hand:
     jointAcceleration: 1.0e-8
     ci_object_slippage: 1.0e-2
     ci_finger_slippage: 1.0e-2
-  iterations: 120
+  iterations: 150
   # knot of the penalty g (m), damping of the force fit (m)
   eps: 0.0005
   lam: 0.001
   solver:
     ftol: 1.0e-10
     gtol: 1.0e-12
-    max_step: 0.5
+    max_step: 2.0
     curvature_floor: 1.0e-4

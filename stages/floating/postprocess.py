@@ -42,9 +42,11 @@ class PostResult:
 class FrameForces:
     """The per-frame conic programme for N contacts, as a parametrised cvxpy problem."""
 
-    def __init__(self, N: int, mu: np.ndarray, force_scale: float, length: float) -> None:
+    def __init__(self, N: int, mu: np.ndarray, force_scale: float, length: float,
+                 second_cone: bool = False) -> None:
         """Torques enter divided by ``length`` (the object's size), so that the slack of the
-        force and torque rows is in newtons alike."""
+        force and torque rows is in newtons alike. ``second_cone`` adds a second friction
+        cone per contact about another axis (a fingertip's normal beside the object's)."""
         import cvxpy as cp
 
         self.N = N
@@ -59,9 +61,14 @@ class FrameForces:
         self.wrench = cp.Parameter(6)
         cons = []
         big = 1e4
+        self.axis2 = [cp.Parameter(3) for _ in range(N)] if second_cone else []
+        self.tangent2 = [cp.Parameter((2, 3)) for _ in range(N)] if second_cone else []
         for j in range(N):
             fj = self.f[j]
             cons.append(cp.norm(self.tangent[j] @ fj) <= float(mu[j]) * (self.axis[j] @ fj))
+            if second_cone:
+                cons.append(cp.norm(self.tangent2[j] @ fj)
+                            <= float(mu[j]) * (self.axis2[j] @ fj))
             cons.append(cp.norm(fj, "inf") <= big * self.active[j])
         total = cp.sum(self.f, axis=0)
         moment = sum(self.arm[j] @ self.f[j] for j in range(N))
@@ -72,7 +79,7 @@ class FrameForces:
         obj = cp.sum_squares(self.f - self.f_ref) + PENALTY * cp.norm1(self.s)
         self.problem = cp.Problem(cp.Minimize(obj), cons)
 
-    def solve(self, active, axis, tangent, arm, f_ref, wrench):
+    def solve(self, active, axis, tangent, arm, f_ref, wrench, axis2=None, tangent2=None):
         import cvxpy as cp
 
         self.active.value = active.astype(float)
@@ -80,6 +87,9 @@ class FrameForces:
             self.axis[j].value = axis[j]
             self.tangent[j].value = tangent[j]
             self.arm[j].value = arm[j]
+            if self.axis2:
+                self.axis2[j].value = axis2[j]
+                self.tangent2[j].value = tangent2[j]
         fs = self.force_scale
         self.f_ref.value = f_ref / fs
         self.wrench.value = np.concatenate([wrench[:3], wrench[3:] / self.length]) / fs
@@ -105,9 +115,11 @@ def tangent_basis(axis: np.ndarray) -> np.ndarray:
 
 
 def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torque: float,
-                c_keep: float = 0.05, fallback: bool = True) -> PostResult:
+                c_keep: float = 0.05, fallback: bool = True,
+                second_axes: np.ndarray | None = None) -> PostResult:
     """``fallback`` false keeps the snapped contact set in every frame (the whole-hand stage,
-    whose lifted fingers are not at their plan points)."""
+    whose lifted fingers are not at their plan points); ``second_axes`` (T, N, 3) are the
+    axes of a second friction cone each force must also lie in (the fingertips' normals)."""
     L = model.layout
     v = {k: a.copy() for k, a in L.split(x).items()}
     c = (v["c"] > 0.5).astype(float)
@@ -128,7 +140,9 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
     tangent = tangent_basis(axis)
     arms = so3.skew(state.Rr)
     fscale = model.force_scale
-    prog = FrameForces(model.N, model.mu, fscale, model.shape.bounding_radius())
+    prog = FrameForces(model.N, model.mu, fscale, model.shape.bounding_radius(),
+                       second_cone=second_axes is not None)
+    tangent2 = tangent_basis(second_axes) if second_axes is not None else None
     f_new = np.zeros_like(f_opt)
     res_f = np.zeros(model.T)
     res_t = np.zeros(model.T)
@@ -142,7 +156,9 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
                 tries.append(more)
         best = None
         for active in tries:
-            f, sl, status = prog.solve(active, axis[t], tangent[t], arms[t], f_opt[t], wrench)
+            f, sl, status = prog.solve(active, axis[t], tangent[t], arms[t], f_opt[t], wrench,
+                                       *((second_axes[t], tangent2[t])
+                                         if second_axes is not None else ()))
             if f is None:
                 continue
             rf, rt = float(np.linalg.norm(sl[:3])), float(np.linalg.norm(sl[3:]))

@@ -160,3 +160,9 @@ def penetrations_with(hand: Any, q: np.ndarray, geom: Any, R: np.ndarray, p: np.
     T = transform(R, p)
     return [(b.name, query(b.geom, transform(b.R, b.p), geom, T))
             for b in hand_bodies(hand, q)]
+
+
+def starts_on_palm(finger: Any, link: int) -> bool:
+    """Whether link ``link`` of a finger starts at the finger's base, on the palm (every link
+    before it has zero length); such links are not checked against the palm."""
+    return link < finger.joints and float(np.sum(finger.lengths[:link])) <= 1e-9

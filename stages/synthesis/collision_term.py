@@ -1,7 +1,7 @@
 """The collision term of 000's synthesis: sum over body pairs of g(penetration), as residuals
 sqrt(g(pen)). Bodies: the fingers' capsule links and tip spheres, the object at each keyframe,
-the palm (the half-space below its plane; a finger's first link starts on it and is left
-out) and the table. Penetrations come from coal with witness points and the normal n from
+the palm (the half-space below its plane; links that start at a finger's base start on it
+and are left out) and the table. Penetrations come from coal with witness points and the normal n from
 body 1 to body 2; with the witnesses held in their bodies (the envelope theorem),
 d pen = n . (d w_1 - d w_2)."""
 from __future__ import annotations
@@ -115,8 +115,9 @@ class Collision:
                     if bodies[b].finger != A.finger:
                         pairs.append((A, bodies[b]))
                 for ob in self.obstacles:
-                    if ob.name == "palm" and A.link == 0:
-                        continue  # the first link starts on the palm
+                    if ob.name == "palm" and col.starts_on_palm(s.finger_models[A.finger],
+                                                                A.link):
+                        continue  # links that start at the base start on the palm
                     pairs.append((A, ob))
             for A, B in pairs:
                 if (B.far(k, A.p, A.radius, m.eps) if isinstance(B, Obstacle)

@@ -356,7 +356,7 @@ def contact_points(best: Attempt) -> np.ndarray:
 
 def max_penetration(hand: Hand, q: np.ndarray, obst: list[Obstacle]) -> float:
     """Worst penetration (m) over keyframes: finger-finger, fingers against the object,
-    palm (first links excluded) and table, measured by coal."""
+    palm (links that start on it excluded) and table, measured by coal."""
     worst = -np.inf
     for k in range(len(q)):
         bodies = col.hand_bodies(hand, q[k])
@@ -369,7 +369,7 @@ def max_penetration(hand: Hand, q: np.ndarray, obst: list[Obstacle]) -> float:
                     worst = max(worst, col.query(A.geom, TA, B.geom,
                                                  col.transform(B.R, B.p)).penetration)
             for ob in obst:
-                if ob.name == "palm" and A.link == 0:
+                if ob.name == "palm" and col.starts_on_palm(hand.fingers[A.finger], A.link):
                     continue
                 worst = max(worst, col.query(A.geom, TA, ob.geom,
                                              col.transform(ob.R[k], ob.p[k])).penetration)

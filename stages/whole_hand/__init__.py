@@ -28,13 +28,13 @@ from stages.whole_hand import plots
 from stages.whole_hand.problem import WholeHandModel, WholeHandState
 from stages.whole_hand.scene import write_scene
 from stages.whole_hand.solve import (fixed_bodies, hand_checks, initial_q, max_penetration,
-                                     plan_vector, solve)
+                                     plan_vector, solve, tip_axes)
 
 HAND_FILES = ("hand.urdf", "hand.xml", "morphology.json")
 TIP_TOL = 1e-3  # m
 PENETRATION_TOL = 1e-3  # m
 LIMIT_TOL = 0.01  # rad
-CONE_TOL = 1e-3  # on the fingertip friction ratio, for the fingertip normal's tilt
+CONE_SLACK = 1e-6  # solver tolerance on the fingertip friction ratio
 
 
 def load_hand(entry: Any) -> tuple[Hand, np.ndarray, np.ndarray]:
@@ -69,7 +69,9 @@ def run(ctx: Any) -> dict[str, Any]:
     its = max(1, int(round(float(params["iterations"]) * float(budget["iteration_scale"]))))
     res = solve(model, x0, params, its, progress=None)
     xf1, q, u = model.split(res.x)
-    post = postprocess(fm, xf1, force_bound(fm), torque_bound(fm), fallback=False)
+    # forces re-solved exactly, in the object's friction cones and the fingertips' alike
+    post = postprocess(fm, xf1, force_bound(fm), torque_bound(fm), fallback=False,
+                       second_axes=tip_axes(model, res.x))
     x = model.join(post.x, q, u)
     valid = check(fm, post.x, goals["goal_pos"][-1], goals["goal_quat"][-1])
     hc = hand_checks(model, x)
@@ -114,7 +116,7 @@ def run(ctx: Any) -> dict[str, Any]:
     ok = (valid["valid"] and hc["tip_contact_distance_max"] <= TIP_TOL
           and pen <= PENETRATION_TOL and hc["joint_limit_violation"] <= LIMIT_TOL
           and hc["torque_ratio_max"] <= 1.0
-          and hc["finger_friction_ratio_max"] <= 1.0 + CONE_TOL)
+          and hc["finger_friction_ratio_max"] <= 1.0 + CONE_SLACK)
     metrics["valid"] = bool(ok)
     metrics["converged"] = bool(res.converged)
     if not ok:

@@ -126,8 +126,8 @@ class Collision:
                         obj_items.append((row, t, -n_w, n_w @ so3.skew(lever) @ fs.Jl[t]))
                 row += 1
                 for ob in fixed:
-                    if ob.name == "palm" and la == 0:
-                        continue  # the first link starts on the palm
+                    if ob.name == "palm" and col.starts_on_palm(m.hand.fingers[fa], la):
+                        continue  # links that start at the base start on the palm
                     if ob.far(pa, ra, m.eps):
                         res.append(0.0)
                     else:

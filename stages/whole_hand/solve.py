@@ -144,6 +144,18 @@ def solve(model: WholeHandModel, x0: np.ndarray, params: Mapping[str, Any],
                                curvature_floor=float(solver["curvature_floor"]))
 
 
+def tip_axes(model: WholeHandModel, x: np.ndarray) -> np.ndarray:
+    """(T, N, 3) each contact's cone axis on the hand's side: the fingertip's outward normal
+    at the contact for hand contacts (the force on the object pushes along it), +z for the
+    table's."""
+    s = WholeHandState(model, x)
+    out = np.tile(np.array([0.0, 0.0, 1.0]), (model.T, model.floating.N, 1))
+    for j, ck in enumerate(s.contacts):
+        out[:, j] = np.einsum("tab,tb->ta", ck.R_tip,
+                              ck.u / np.linalg.norm(ck.u, axis=1, keepdims=True))
+    return out
+
+
 def hand_checks(model: WholeHandModel, x: np.ndarray) -> dict[str, Any]:
     """The hand's side of the validity of DESIGN 6.3, as numbers."""
     s = WholeHandState(model, x)
@@ -185,7 +197,7 @@ def hand_checks(model: WholeHandModel, x: np.ndarray) -> dict[str, Any]:
 
 def max_penetration(model: WholeHandModel, x: np.ndarray) -> float:
     """Worst penetration (m) over all frames by coal: finger against finger, the object, the
-    palm (first links excluded) and the table."""
+    palm (links that start on it excluded) and the table."""
     s = WholeHandState(model, x)
     fs = s.floating
     hand = model.hand
@@ -204,7 +216,7 @@ def max_penetration(model: WholeHandModel, x: np.ndarray) -> float:
                                                  col.transform(B.R, B.p)).penetration)
             worst = max(worst, col.query(A.geom, TA, geom, T_obj).penetration)
             for ob in model.obstacles:
-                if ob.name == "palm" and A.link == 0:
+                if ob.name == "palm" and col.starts_on_palm(hand.fingers[A.finger], A.link):
                     continue
                 worst = max(worst, col.query(A.geom, TA, ob.geom, eye).penetration)
     return float(worst)
