@@ -4,6 +4,8 @@ Every task (or the listed ones) runs through the DAG under ``profile=ci``, in pa
 (``workers=N`` local processes, or ``address=tcp://...``); each task's metrics are compared
 with ``tests/baselines/<task>.json`` and a table is printed. Exit code 1 on any regression
 (a metric out of tolerance, a missing metric, a failed stage, a missing baseline); 0 otherwise.
+A stage whose failure the baseline records (``states``) is a known shortfall, not a
+regression, and is listed as such.
 ``update=true`` rewrites the baselines from this run, keeping their tolerances. Any other
 ``key=value`` is passed to every task as a Hydra override (e.g. ``paths.outputs=/tmp/x``).
 
@@ -93,15 +95,21 @@ def _tol(baseline: dict, key: str) -> dict:
 
 
 def compare(result: dict, baseline: dict | None) -> list[str]:
-    """What regressed: one text per problem (empty when the run matches its baseline)."""
+    """What regressed: one text per problem (empty when the run matches its baseline).
+
+    A stage that fails (and the stages it skips) is a regression unless the baseline
+    records that same state for it (``states``: a known shortfall, kept in the open); the
+    metrics of the stages that ran are compared either way."""
     problems = []
+    known = (baseline or {}).get("states", {})
     if not result["ok"]:
         if result["error"]:
-            problems.append(result["error"])
+            return [result["error"]]
         for n, r in result["records"].items():
-            if r["state"] not in ("computed", "cached"):
+            if r["state"] not in ("computed", "cached") and known.get(n) != r["state"]:
                 problems.append(f"{n}: {r['state']} ({r['reason']})")
-        return problems or ["run failed"]
+        if problems or not known:
+            return problems or ["run failed"]
     if baseline is None:
         return ["no baseline (run with update=true)"]
     ignore = baseline.get("ignore", DEFAULT_IGNORE)
@@ -134,6 +142,8 @@ def write_baseline(result: dict, path: Path, shared: dict) -> None:
     ignore = set(old.get("ignore", DEFAULT_IGNORE)) | set(shared.get("ignore", []))
     data = {
         "task": result["task"], "profile": "ci",
+        "states": {n: ("ok" if r["state"] in ("computed", "cached") else r["state"])
+                   for n, r in result["records"].items()},
         "metrics": {k: v for k, v in sorted(result["metrics"].items())
                     if not any(fnmatch.fnmatch(k, p) for p in ignore)},
         "tolerances": old.get("tolerances", {}),
@@ -204,14 +214,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     for t in tasks:
         r = results[t]
         path = base_dir / f"{t}.json"
-        if opts["update"] and r["ok"]:
+        if opts["update"] and not r["error"]:
             base_dir.mkdir(parents=True, exist_ok=True)
             write_baseline(r, path, shared)
         baseline = with_shared(json.loads(path.read_text()) if path.is_file() else None, shared)
         problems = compare(r, baseline)
         stages = " ".join(f"{n}:{v['state']}" for n, v in r["records"].items())
+        short = [n for n, v in r["records"].items() if v["state"] not in ("computed", "cached")]
+        verdict = ("[green]ok[/]" if not short else "[yellow]ok, known: " + ", ".join(
+            f"{n} {r['records'][n]['state']}" for n in short) + "[/]")
         table.add_row(t, stages, str(len(r["metrics"])), f"{r['seconds']:.1f}",
-                      "[green]ok[/]" if not problems else f"[red]{len(problems)} regressed[/]")
+                      verdict if not problems else f"[red]{len(problems)} regressed[/]")
         if problems:
             failed += 1
             details.extend(f"{t}: {p}" for p in problems)

@@ -49,3 +49,11 @@ def stage_states(stdout: str) -> dict[str, str]:
 @pytest.fixture
 def outputs(tmp_path: Path) -> Path:
     return tmp_path / "outputs"
+
+
+@pytest.fixture(scope="session")
+def catalogue_outputs(tmp_path_factory) -> Path:
+    """One outputs directory for every test that runs catalogue tasks under profile=ci, so
+    that a stage any of them computed is a cache hit for the others (the regression runs
+    first and computes the catalogue)."""
+    return tmp_path_factory.mktemp("catalogue")

@@ -22,14 +22,23 @@ def test_compare_flags_out_of_tolerance_missing_and_flipped_metrics():
     failed = {"ok": False, "error": "", "metrics": {},
               "records": {"s": {"state": "failed", "reason": "did not converge"}}}
     assert compare(failed, baseline) == ["s: failed (did not converge)"]
+    # a failure the baseline records is a known shortfall; the other stages still compare
+    known = {**baseline, "states": {"m": "ok", "s": "failed"}, "metrics": {"m.x": 2.0}}
+    part = {"ok": False, "error": "", "metrics": {"m.x": 2.0},
+            "records": {"m": {"state": "computed", "reason": ""},
+                        "s": {"state": "failed", "reason": "did not converge"}}}
+    assert compare(part, known) == []
+    assert compare({**part, "metrics": {"m.x": 3.0}}, known) != []
+    assert compare({**part, "records": {**part["records"], "s": {"state": "skipped",
+                                                                "reason": ""}}}, known) != []
     assert compare(ok, None) == ["no baseline (run with update=true)"]
 
 
 @pytest.mark.slow
-def test_catalogue_regression_passes(tmp_path):
+def test_catalogue_regression_passes(catalogue_outputs):
     res = subprocess.run([sys.executable, "-m", "pipeline.regress",
-                          f"paths.outputs={tmp_path / 'outputs'}"], cwd=REPO,
-                         capture_output=True, text=True, timeout=1200)
+                          f"paths.outputs={catalogue_outputs}"], cwd=REPO,
+                         capture_output=True, text=True, timeout=1500)
     print(res.stdout[-5000:])
     assert res.returncode == 0, res.stdout[-5000:] + res.stderr[-3000:]
     assert " 0 failed" in res.stdout

@@ -17,13 +17,13 @@ from stages.hands.morphology import Hand
 
 pytestmark = pytest.mark.slow
 
-TASKS = ["translate", "vertical_flip", "draw_triangle", "sphere_rotate"]
+TASKS = ["translate", "vertical_flip", "rotate_180", "draw_triangle", "sphere_rotate"]
 LAM = 1e-3
 
 
-@pytest.fixture(scope="module")
-def outputs(tmp_path_factory) -> Path:
-    return tmp_path_factory.mktemp("synthesis")
+@pytest.fixture
+def outputs(catalogue_outputs) -> Path:
+    return catalogue_outputs
 
 
 def run(outputs: Path, task: str, *overrides: str):

@@ -30,6 +30,11 @@ stages:
     needs: [motion, floating, "${hand.stage}"]
     reads: [task, object, hand, stage.floating, stage.whole_hand, profile.whole_hand, seed]
     summary: [iterations, tip_contact_distance_max, penetration_max, torque_ratio_max, ne_force_max]
+  grasp_quality:
+    _target_: stages.grasp_quality.run
+    needs: [whole_hand]
+    reads: [task.name, object, stage.grasp_quality, profile.grasp_quality]
+    summary: [epsilon_min, frames_without_force_closure, worst_margin, peak_torque_ratio]
 validators:
   - stages.tasks.validate.check_task
   - stages.hands.validate.check_hand

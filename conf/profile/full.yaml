@@ -12,3 +12,8 @@ synthesis:
   iteration_scale: 1.0
 whole_hand:
   iteration_scale: 1.0
+grasp_quality:
+  # analyse every stride-th frame (and the last); the exact-cone and L-infinity epsilons on
+  # every exact_every-th analysed frame (and the last)
+  stride: 1
+  exact_every: 1

@@ -106,3 +106,14 @@ whole_hand:
     gtol: 1.0e-12
     max_step: 2.0
     curvature_floor: 1.0e-4
+grasp_quality:
+  # friction-pyramid edges per contact for the wrench spaces
+  edges: 8
+  # relative tolerance of the exact-cone epsilon bracket
+  exact_tol: 1.0e-3
+  # the L-infinity (Minkowski sum) space: epsilon from its support function (fast), or from
+  # its exact hull with the volume too (true: seconds per frame for four contacts)
+  linf_hull: false
+  # grasp forces: exact (second-order cones) or pyramid (002's LP); largest normal force (N)
+  cone: exact
+  max_normal_force: 10.0

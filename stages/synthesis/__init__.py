@@ -26,19 +26,31 @@ from stages.tasks.model import ObjectModel, base_pose
 
 
 def _mapper():
-    """Run the multi-start on the Dask client of a sweep when there is one."""
+    """Run the multi-start on Dask when the stage runs under it: from inside a worker (a
+    sweep or the regression) through ``worker_client``, which leaves the worker's thread
+    while it waits, so that the starts can run on it; else on the process's client."""
     try:
-        from distributed import get_client
-
-        client = get_client()
-    except (ImportError, ValueError):
+        from distributed import get_client, get_worker, worker_client
+    except ImportError:
         return None
+    try:
+        get_worker()
+    except ValueError:
+        try:
+            client = get_client()
+        except ValueError:
+            return None
 
-    def run(fn, args):
-        futures = [client.submit(fn, *a, pure=False) for a in args]
-        return client.gather(futures)
+        def run(fn, args):
+            return client.gather([client.submit(fn, *a, pure=False) for a in args])
 
-    return run
+        return run
+
+    def run_inside(fn, args):
+        with worker_client() as client:
+            return client.gather([client.submit(fn, *a, pure=False) for a in args])
+
+    return run_inside
 
 
 def run(ctx: Any) -> dict[str, Any]:

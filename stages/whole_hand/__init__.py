@@ -86,11 +86,14 @@ def run(ctx: Any) -> dict[str, Any]:
         contact_force_world=fs.f, contact_c=fs.c, contact_is_environment=fm.is_env,
         q=q, finger_of_contact=model.finger_of_contact, fingertip_contact_world=tips,
         fingertip_offset_local=u, joint_torque=tau,
-        residual_force=post.residual_force, residual_torque=post.residual_torque)
+        residual_force=post.residual_force, residual_torque=post.residual_torque,
+        goal_pos=goals["goal_pos"], goal_quat=goals["goal_quat"])
     for name in HAND_FILES:
         shutil.copyfile(provider.file(name), ctx.path(name))
     ctx.meta.update(mass=fm.mass, inertia=fm.inertia.tolist(), mu=float(task["mu"]),
-                    gravity=fm.gravity.tolist(), base_pos=base_p.tolist(),
+                    gravity=fm.gravity.tolist(), contact_mu=fm.mu.tolist(),
+                    table_height=fm.table_height if task.get("table") else None,
+                    base_pos=base_p.tolist(),
                     base_quat=base_q.tolist(), hand=hand.name,
                     infeasible_frames=post.infeasible_frames)
     title = f"{task['name']} ({hand.name} hand)"

@@ -1,0 +1,121 @@
+"""Optimal grasp forces (002_ab78c5b36627302b.txt, section 3.2, eqs. 3.29-3.39).
+
+002 balances the external wrench with the contact forces (3.29), k = k_p + N lambda (3.30),
+and chooses the internal forces lambda that maximise the smallest distance d_i of k to the
+constraint planes (3.38-3.39): normal forces into the object (3.31), friction (3.32, as a
+pyramid with mu' = mu/sqrt(2), 3.35), joint torques tau_min <= J^T f <= tau_max (3.33) and a
+largest normal force (3.34). Here the same programme is solved directly in the forces: maximise
+the margin s subject to the balance equalities and every constraint held with margin s, each
+constraint row normalised so that its margin is a distance in newtons (the balance carries an
+exact L1 penalty on its residual, so frames that cannot be balanced exactly are solved and
+named instead of failing):
+
+    exact cone:  |f_t| <= mu f_n - sqrt(1 + mu^2) s        (distance to the cone's surface)
+    pyramid:     +-f.t_k <= mu' f_n - sqrt(1 + mu'^2) s,  k = 1, 2   (002's LP)
+    normal:      f_n <= f_max - s
+    torques:     (tau_min)_j + |J_j| s <= (J^T f)_j <= (tau_max)_j - |J_j| s
+
+The exact cone makes it a second-order cone programme, the pyramid a linear programme; both
+are built once in cvxpy with parameters (DPP) and re-solved per frame by Clarabel.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stages.grasp_quality.wrench import tangent_basis
+
+BIG = 1e4  # bound on an inactive contact's force (N): 0 when its activity is 0
+#: weight of the L1 penalty on the balance residual: exact (the residual is 0) wherever the
+#: wrench can be balanced, and the nearest balance where it cannot (a plan balanced only to
+#: its tolerance, one contact under the centre of mass)
+PENALTY = 1e4
+
+
+@dataclass
+class ForceSolution:
+    forces: np.ndarray  # (N, 3) world, on the object
+    margin: float  # N; negative: no admissible forces (the largest violation)
+    status: str
+    residual: np.ndarray  # (6,) wrench left unbalanced (N, N m)
+
+
+class GraspForces:
+    """The per-frame programme for N contacts and (optionally) nq joint-torque rows."""
+
+    def __init__(self, N: int, mu: np.ndarray, f_max: float, nq: int = 0,
+                 cone: str = "exact", force_scale: float = 1.0) -> None:
+        import cvxpy as cp
+
+        if cone not in ("exact", "pyramid"):
+            raise ValueError(f"cone: allowed exact, pyramid (got {cone!r})")
+        self.N, self.nq, self.cone = N, nq, cone
+        self.scale = float(force_scale)  # forces are solved in units of the task's forces
+        self.f = cp.Variable((N, 3))
+        self.s = cp.Variable()
+        self.G = cp.Parameter((6, 3 * N))
+        self.w = cp.Parameter(6)
+        self.n = [cp.Parameter(3) for _ in range(N)]
+        self.t = [cp.Parameter((2, 3)) for _ in range(N)]
+        self.active = cp.Parameter(N, nonneg=True)
+        mu = np.asarray(mu, dtype=float)
+        fmax = float(f_max) / self.scale
+        self.e = cp.Variable(6)
+        cons = [self.G @ cp.reshape(self.f, (3 * N,), order="C") + self.e == self.w]
+        for i in range(N):
+            fi = self.f[i]
+            fn = self.n[i] @ fi
+            a_s = self.active[i] * self.s
+            if cone == "exact":
+                cons.append(cp.norm(self.t[i] @ fi) <= mu[i] * fn - np.sqrt(1 + mu[i]**2) * a_s)
+            else:
+                mp = mu[i] / np.sqrt(2.0)
+                c = np.sqrt(1 + mp**2)
+                for k in range(2):
+                    cons.append(self.t[i][k] @ fi <= mp * fn - c * a_s)
+                    cons.append(-(self.t[i][k] @ fi) <= mp * fn - c * a_s)
+            cons.append(fn <= fmax - a_s)
+            cons.append(cp.norm(fi, "inf") <= BIG * self.active[i])
+        if nq:
+            self.A = cp.Parameter((nq, 3 * N))  # rows of J^T, normalised
+            self.hi = cp.Parameter(nq)
+            self.lo = cp.Parameter(nq)
+            tau = self.A @ cp.reshape(self.f, (3 * N,), order="C")
+            cons += [tau <= self.hi - self.s, tau >= self.lo + self.s]
+        self.problem = cp.Problem(cp.Maximize(self.s - PENALTY * cp.norm1(self.e)), cons)
+
+    def solve(self, G: np.ndarray, wrench: np.ndarray, normals: np.ndarray,
+              active: np.ndarray, JT: np.ndarray | None = None,
+              tau_min: np.ndarray | None = None, tau_max: np.ndarray | None = None
+              ) -> ForceSolution:
+        """G (6, 3N) maps the forces (world, on the object) to the object's wrench; the
+        contacts must supply ``wrench``; normals (N, 3) point into the object; JT (nq, 3N)
+        gives the joint torques J^T f."""
+        import cvxpy as cp
+
+        sc = self.scale
+        self.G.value = G
+        self.w.value = wrench / sc
+        t1, t2 = tangent_basis(normals)
+        for i in range(self.N):
+            self.n[i].value = normals[i]
+            self.t[i].value = np.stack([t1[i], t2[i]])
+        self.active.value = active.astype(float)
+        if self.nq:
+            norm = np.linalg.norm(JT, axis=1)
+            ok = norm > 1e-12
+            k = np.where(ok, 1.0 / np.where(ok, norm, 1.0), 0.0)
+            self.A.value = JT * k[:, None]
+            self.hi.value = np.where(ok, tau_max * k / sc, BIG)
+            self.lo.value = np.where(ok, tau_min * k / sc, -BIG)
+        try:
+            self.problem.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError:
+            return ForceSolution(np.zeros((self.N, 3)), -np.inf, "solver_error",
+                                 np.full(6, np.inf))
+        status = str(self.problem.status)
+        if self.f.value is None or status not in ("optimal", "optimal_inaccurate"):
+            return ForceSolution(np.zeros((self.N, 3)), -np.inf, status, np.full(6, np.inf))
+        f = np.where(active[:, None], self.f.value, 0.0) * sc
+        return ForceSolution(f, float(self.s.value) * sc, status, self.e.value * sc)

@@ -1,0 +1,153 @@
+"""Grasp quality: known grasps, the exact cone against fine pyramids, optimal forces against
+their constraints, and joint torques against virtual work."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stages.grasp_quality.analysis import balance_matrix, required_wrenches
+from stages.grasp_quality.forces import GraspForces
+from stages.grasp_quality.wrench import (exact_epsilon, l1_quality, linf_epsilon,
+                                         linf_quality, pyramid_edges, support, wrench_maps,
+                                         wrenches)
+
+
+def tetrahedron(radius: float = 0.04):
+    """Four contacts on a sphere at the vertices of a regular tetrahedron."""
+    v = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], dtype=float)
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    return radius * v, -v  # points, inward normals
+
+
+def quality(points, normals, mu, m=8, length=0.04):
+    G = wrench_maps(points, np.zeros(3), length)
+    W = wrenches(G, pyramid_edges(normals, np.full(len(points), mu), m))
+    return G, W
+
+
+def test_tetrahedron_on_a_sphere_is_force_closure():
+    P, n = tetrahedron()
+    G, W = quality(P, n, 0.5)
+    q1 = l1_quality(W)
+    assert q1.force_closure and q1.epsilon > 0 and q1.volume > 0
+    assert linf_epsilon(W, q1.directions) >= q1.epsilon  # L-inf holds the L1 set
+
+
+def test_linf_epsilon_from_the_support_function_matches_the_minkowski_hull():
+    rng = np.random.default_rng(4)
+    P, n = tetrahedron()
+    n = n + 0.2 * rng.normal(size=n.shape)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    G, W = quality(P[:3], n[:3], 0.7, m=4)  # small enough for the exact hull
+    W = np.concatenate([W, quality(P[3:], n[3:], 0.7, m=4)[1]])
+    hull = linf_quality(W)
+    assert hull.force_closure
+    assert abs(linf_epsilon(W, l1_quality(W).directions) - hull.epsilon) <= 1e-6 * hull.epsilon
+
+
+def test_two_antipodal_point_contacts_are_no_force_closure_and_do_not_crash():
+    P = np.array([[0.04, 0, 0], [-0.04, 0, 0]])
+    n = -P / 0.04
+    G, W = quality(P, n, 0.8)
+    for q in (l1_quality(W), linf_quality(W)):
+        assert q.epsilon == 0.0 and not q.force_closure
+    assert linf_epsilon(W, l1_quality(W).directions) == 0.0
+    assert exact_epsilon(G, n, np.full(2, 0.8)).epsilon == 0.0
+
+
+def test_three_frictionless_contacts_are_no_force_closure():
+    P, n = tetrahedron()
+    G, W = quality(P[:3], n[:3], 0.0, m=4)
+    assert not l1_quality(W).force_closure and l1_quality(W).epsilon == 0.0
+
+
+def test_box_pinched_on_opposite_faces():
+    h = 0.03
+    P = np.array([[h, 0.0, 0.0], [-h, 0.0, 0.0]])
+    n = np.array([[-1.0, 0, 0], [1.0, 0, 0]])
+    _, W = quality(P, n, 0.5)
+    # two point contacts cannot resist a torque about the line joining them
+    assert not l1_quality(W).force_closure
+    # a third contact on the bottom face, off that line, closes the grasp
+    P3 = np.vstack([P, [[0.01, 0.01, -h]]])
+    n3 = np.vstack([n, [[0.0, 0.0, 1.0]]])
+    _, W3 = quality(P3, n3, 0.5)
+    q3 = l1_quality(W3)
+    assert q3.force_closure and q3.epsilon > 0
+
+
+def test_coplanar_points_give_zero():
+    assert l1_quality(np.random.default_rng(0).normal(size=(40, 6)) * [1, 1, 1, 1, 1, 0]
+                      ).epsilon == 0.0
+
+
+@pytest.mark.slow
+def test_epsilon_rises_with_m_and_meets_the_exact_cone():
+    P, n = tetrahedron()
+    mu = np.full(4, 0.5)
+    G = wrench_maps(P, np.zeros(3), 0.04)
+    ex = exact_epsilon(G, n, mu, tol=1e-6)
+    eps = [l1_quality(wrenches(G, pyramid_edges(n, mu, m))).epsilon for m in (4, 8, 16, 32, 64)]
+    # the inscribed pyramids are nested (each m doubles the last), their epsilons rise
+    assert all(b >= a - 1e-12 for a, b in zip(eps, eps[1:]))
+    # every pyramid's epsilon is a lower bound, and m = 64 meets the exact cone within 0.5 %
+    assert max(eps) <= ex.epsilon * (1 + 1e-9)
+    assert abs(eps[-1] - ex.epsilon) <= 5e-3 * ex.epsilon
+    # the inscribed pyramid loses at most its worst-case tangential capacity 1 - cos(pi/m)
+    for m, e in zip((4, 8), eps):
+        assert 0.0 <= 1.0 - e / ex.epsilon <= 1.0 - np.cos(np.pi / m) + 1e-9
+
+
+def test_support_function_bounds_every_cone_force():
+    rng = np.random.default_rng(1)
+    P, n = tetrahedron()
+    mu = np.full(4, 0.6)
+    G = wrench_maps(P, np.zeros(3), 0.04)
+    for _ in range(20):
+        u = rng.normal(size=6)
+        u /= np.linalg.norm(u)
+        h = support(G, n, mu, u)
+        # a dense sampling of each cone's unit-normal section stays below h, and reaches it
+        W = wrenches(G, pyramid_edges(n, mu, 720))
+        best = max(0.0, float((W.reshape(-1, 6) @ u).max()))
+        assert best <= h + 1e-12 and best >= h - 1e-4 * max(h, 1e-9)
+
+
+@pytest.mark.parametrize("cone", ["exact", "pyramid"])
+def test_optimal_forces_balance_and_keep_every_constraint(cone):
+    rng = np.random.default_rng(2)
+    P, n = tetrahedron()
+    mu = np.full(4, 0.5)
+    w = np.concatenate([[0.0, 0.0, 0.98], rng.normal(size=3) * 1e-3])  # hold up 0.1 kg
+    JT = rng.normal(size=(6, 12)) * 0.03
+    tau_max = np.full(6, 0.3)
+    prog = GraspForces(4, mu, 5.0, nq=6, cone=cone)
+    sol = prog.solve(balance_matrix(P, np.zeros(3)), w, n, np.ones(4, bool), JT, -tau_max,
+                     tau_max)
+    f = sol.forces
+    assert sol.margin > 0
+    G = balance_matrix(P, np.zeros(3))
+    assert np.linalg.norm(G @ f.ravel() - w) <= 1e-6 * np.linalg.norm(w)
+    fn = np.einsum("ia,ia->i", f, n)
+    ft = np.linalg.norm(f - fn[:, None] * n, axis=1)
+    s = sol.margin
+    if cone == "exact":
+        assert np.all(ft <= mu * fn - np.sqrt(1 + mu**2) * s + 1e-6)
+    assert np.all(fn <= 5.0 - s + 1e-6)
+    tau = JT @ f.ravel()
+    rown = np.linalg.norm(JT, axis=1)
+    assert np.all(np.abs(tau) <= tau_max - rown * s + 1e-6)
+    # the exact cone admits at least the pyramid's margin (the pyramid lies inside it)
+    if cone == "exact":
+        pyr = GraspForces(4, mu, 5.0, nq=6, cone="pyramid").solve(
+            G, w, n, np.ones(4, bool), JT, -tau_max, tau_max)
+        assert sol.margin >= pyr.margin - 1e-9
+
+
+def test_required_wrench_of_a_resting_object_is_its_weight():
+    T = 5
+    t = np.arange(T) * 0.1
+    p = np.zeros((T, 3))
+    q = np.tile([0.0, 0.0, 0.0, 1.0], (T, 1))
+    w = required_wrenches(t, p, q, 0.2, np.eye(3) * 1e-4, np.array([0, 0, -9.81]))
+    assert np.allclose(w, [[0, 0, 0.2 * 9.81, 0, 0, 0]] * T)

@@ -1,0 +1,121 @@
+"""Whole-hand plans of the acceptance tasks, on the designed hand and on reference hands:
+the floating physics holds with the fingertips as the contacts, the fingertips are on the
+contacts, nothing penetrates, joints and torques keep their limits, slip is reported. Checked
+from the entry's files (the URDF-independent kinematics of morphology.json, coal, the arrays).
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipeline.app import compose_config
+from pipeline.runner import prepare, run_pipeline
+from stages.geometry import so3
+from stages.geometry.shapes import make_shape
+from stages.hands import collision as col
+from stages.hands.kinematics import finger_fk, point_jacobian, tip_point
+from stages.hands.morphology import Hand
+from stages.viz.scene import read_messages
+from tests.physics import assert_plan_physics
+
+pytestmark = pytest.mark.slow
+
+CASES = [("translate", "designed"), ("vertical_flip", "designed"), ("rotate_180", "designed"),
+         ("sphere_rotate_translate", "designed"), ("egg_rotate", "karlsruhe"),
+         ("ball_rotate", "dlr2")]
+
+
+def run(outputs: Path, task: str, hand: str):
+    cfg = compose_config([f"task={task}", f"hand={hand}", "profile=ci",
+                          f"paths.outputs={outputs}"])
+    return cfg, run_pipeline(cfg, prepare(cfg))
+
+
+def load(entry: Path) -> tuple[dict, dict, dict, Hand]:
+    with np.load(entry / "artifact.npz", allow_pickle=False) as z:
+        a = {k: z[k] for k in z.files}
+    meta = json.loads((entry / "meta.json").read_text())
+    metrics = json.loads((entry / "metrics.json").read_text())
+    morph = json.loads((entry / "morphology.json").read_text())
+    return a, meta, metrics, Hand.from_dict(morph)
+
+
+@pytest.mark.parametrize("task,hand", CASES, ids=[f"{t}-{h}" for t, h in CASES])
+def test_whole_hand_plan_is_valid(catalogue_outputs, task, hand):
+    cfg, result = run(catalogue_outputs, task, hand)
+    rec = result.records["whole_hand"]
+    assert rec.state in ("computed", "cached"), rec.reason
+    a, meta, metrics, hnd = load(Path(rec.path))
+    shape = make_shape(dict(cfg.object))
+    assert_plan_physics(a, meta, shape)
+    Rb = so3.to_matrix(np.asarray(meta["base_quat"]))
+    bp = np.asarray(meta["base_pos"])
+    q, u, foc = a["q"], a["fingertip_offset_local"], a["finger_of_contact"]
+    act = a["contact_c"] > 0.5
+    slices = hnd.q_slices()
+    tau = np.zeros_like(q)
+    for j, i in enumerate(foc):
+        f, s = hnd.fingers[i], slices[i]
+        st = finger_fk(f, q[:, s])
+        p_palm = tip_point(st, u[:, j])
+        p = p_palm @ Rb.T + bp
+        # the fingertip point is the contact, and lies on the fingertip's surface
+        d = np.linalg.norm(p - a["contact_pos_world"][:, j], axis=1)
+        assert d[act[:, j]].max(initial=0.0) <= 1e-3
+        assert np.abs(np.linalg.norm(u[:, j], axis=1) - f.tip_radius)[act[:, j]].max() <= 1e-3
+        # the force is in the friction cone about the fingertip's normal too
+        F = a["contact_force_world"][:, j]
+        n_tip = np.einsum("tab,tb->ta", Rb @ st.R_tip, u[:, j]) / f.tip_radius
+        n_tip /= np.linalg.norm(n_tip, axis=1, keepdims=True)
+        fn = np.einsum("ta,ta->t", F, n_tip)
+        ft = np.linalg.norm(F - fn[:, None] * n_tip, axis=1)
+        mu = meta["contact_mu"][j]
+        assert np.all(ft[act[:, j]] <= mu * fn[act[:, j]] + 1e-6)
+        tau[:, s] += np.einsum("taj,ta->tj", point_jacobian(st, p_palm, f),
+                               (F * act[:, j, None]) @ Rb)
+    # joint limits and torque limits
+    assert np.all(q >= hnd.q_min - 0.01) and np.all(q <= hnd.q_max + 0.01)
+    assert np.all(np.abs(tau) <= hnd.tau_max[None, :] * (1 + 1e-9))
+    assert np.allclose(tau, a["joint_torque"], atol=1e-9)
+    # no penetration beyond 1 mm: hand against itself, the object, the palm side and table
+    geom = col.object_geometry(shape)
+    for t in range(0, len(q), 3):
+        bodies = col.hand_bodies(hnd, q[t])
+        T_obj = col.transform(Rb.T @ so3.to_matrix(a["object_quat"][t]),
+                              Rb.T @ (a["object_pos"][t] - bp))
+        for k, A in enumerate(bodies):
+            TA = col.transform(A.R, A.p)
+            assert col.query(A.geom, TA, geom, T_obj).penetration <= 1e-3
+            for B in bodies[k + 1:]:
+                if B.finger != A.finger:
+                    assert col.query(A.geom, TA, B.geom,
+                                     col.transform(B.R, B.p)).penetration <= 1e-3
+    assert metrics["valid"] is True and metrics["status"] == "ok"
+    assert metrics["slip_object_total"] >= 0 and metrics["slip_finger_total"] >= 0
+
+
+def test_scene_has_link_frames_and_force_arrows(catalogue_outputs):
+    _, result = run(catalogue_outputs, "vertical_flip", "designed")
+    entry = Path(result.records["whole_hand"].path)
+    msgs = read_messages(entry / "scene.mcap")
+    kinds = {m[0] for m in msgs}
+    assert kinds == {"foxglove.SceneUpdate", "foxglove.FrameTransforms"}
+    tf = [m[2] for m in msgs if m[0] == "foxglove.FrameTransforms"]
+    scenes = [m[2] for m in msgs if m[0] == "foxglove.SceneUpdate"]
+    assert len(tf) == len(scenes) == len(np.load(entry / "artifact.npz")["t"])
+    children = {x["child_frame_id"] for x in tf[0]["transforms"]}
+    links = {e["frame_id"] for e in scenes[0]["entities"]} - {"world"}
+    assert links and links <= children
+    assert any(e.get("arrows") for s in scenes for e in s["entities"])
+    for name in ("joints.png", "forces_slip.png", "hand.urdf", "hand.xml", "morphology.json"):
+        assert (entry / name).stat().st_size > 500
+
+
+def test_unreachable_reference_hand_says_so(catalogue_outputs):
+    _, result = run(catalogue_outputs, "sphere_translate", "karlsruhe")
+    rec = result.records["reference_hand"]
+    assert rec.state == "failed" and "cannot reach contact" in rec.reason
+    assert result.records["whole_hand"].state == "skipped"
