@@ -151,3 +151,134 @@ def test_required_wrench_of_a_resting_object_is_its_weight():
     q = np.tile([0.0, 0.0, 0.0, 1.0], (T, 1))
     w = required_wrenches(t, p, q, 0.2, np.eye(3) * 1e-4, np.array([0, 0, -9.81]))
     assert np.allclose(w, [[0, 0, 0.2 * 9.81, 0, 0, 0]] * T)
+
+
+@pytest.mark.parametrize("cone", ["exact", "pyramid"])
+def test_the_clarabel_standard_form_matches_the_cvxpy_model(cone):
+    from stages.grasp_quality.forces import GraspForcesModel
+
+    rng = np.random.default_rng(5)
+    P, n = tetrahedron()
+    mu = np.full(4, 0.6)
+    G = balance_matrix(P, np.zeros(3))
+    JT = rng.normal(size=(5, 12)) * 0.03
+    tau = np.full(5, 0.2)
+    for active in (np.ones(4, bool), np.array([True, True, True, False])):
+        w = np.concatenate([[0.1, 0.0, 0.98], rng.normal(size=3) * 1e-3])
+        a = GraspForces(4, mu, 4.0, 5, cone).solve(G, w, n, active, JT, -tau, tau)
+        b = GraspForcesModel(4, mu, 4.0, 5, cone).solve(G, w, n, active, JT, -tau, tau)
+        assert abs(a.margin - b.margin) <= 1e-6 * max(1.0, abs(b.margin))
+        assert np.allclose(a.residual, b.residual, atol=1e-7)
+
+
+def test_joint_torques_agree_with_virtual_work():
+    """tau . dq = sum_k F_k . dp_k: the stage's torque map against central differences of
+    the fingertip points, on a reference hand with coupled joints (DLR Hand II)."""
+    from omegaconf import OmegaConf
+
+    from pipeline.paths import CONF_DIR
+    from stages.geometry import so3
+    from stages.grasp_quality.analysis import HandFrames
+    from stages.hands.kinematics import finger_fk, tip_point
+    from stages.hands.reference import load
+
+    hand = load(OmegaConf.to_container(OmegaConf.load(CONF_DIR / "hand" / "dlr2.yaml")))
+    assert any(f.dof < f.joints for f in hand.fingers)  # coupled joints are exercised
+    rng = np.random.default_rng(6)
+    Rb = so3.to_matrix(so3.normalize(rng.normal(size=4)))
+    q = hand.q_min + (hand.q_max - hand.q_min) * rng.uniform(size=hand.nq)
+    N = len(hand.fingers)
+    u = rng.normal(size=(1, N, 3))
+    u *= 0.01 / np.linalg.norm(u, axis=2, keepdims=True)
+    hf = HandFrames(hand, Rb, q[None], u, np.arange(N))
+    F = rng.normal(size=(N, 3))
+    tau = hf.torque_map(0, N) @ F.ravel()
+
+    def work_points(qq):
+        pts = []
+        for j, (f, s) in enumerate(zip(hand.fingers, hand.q_slices())):
+            st = finger_fk(f, qq[None, s])
+            pts.append(Rb @ tip_point(st, u[:, j])[0])
+        return np.array(pts)
+
+    h = 1e-6
+    for a in range(hand.nq):
+        dq = np.zeros(hand.nq)
+        dq[a] = h
+        dp = (work_points(q + dq) - work_points(q - dq)) / (2 * h)
+        assert abs(tau[a] - float(np.sum(F * dp))) <= 1e-6 * max(1.0, abs(tau[a]))
+
+
+def _run(outputs, *overrides):
+    from pipeline.app import compose_config
+    from pipeline.runner import prepare, run_pipeline
+
+    cfg = compose_config(["profile=ci", f"paths.outputs={outputs}", *overrides])
+    return run_pipeline(cfg, prepare(cfg))
+
+
+def _load(rec):
+    import json
+    from pathlib import Path
+
+    entry = Path(rec.path)
+    with np.load(entry / "artifact.npz", allow_pickle=False) as z:
+        a = {k: z[k] for k in z.files}
+    return entry, a, json.loads((entry / "metrics.json").read_text())
+
+
+@pytest.mark.slow
+def test_stage_on_a_whole_hand_plan(catalogue_outputs):
+    import json
+
+    res = _run(catalogue_outputs, "task=vertical_flip")
+    rec = res.records["grasp_quality"]
+    assert rec.state in ("computed", "cached"), rec.reason
+    entry, g, metrics = _load(rec)
+    _, w, _ = _load(res.records["whole_hand"])
+    meta = json.loads((entry.parent.parent / "whole_hand" / res.records["whole_hand"].key
+                       / "meta.json").read_text())
+    fr = g["frame_index"]
+    F, N = len(fr), w["contact_c"].shape[1]
+    assert g["optimal_force_world"].shape == (F, N, 3)
+    assert g["joint_torque"].shape[0] == F and g["joint_torque"].shape[1] == len(w["q"][0])
+    for k in ("epsilon_l1", "epsilon_linf", "volume_l1", "epsilon_exact", "force_closure",
+              "force_margin"):
+        assert g[k].shape == (F,)
+    # the optimal forces supply the plan's wrench, inside their cones and force bound
+    req = required_wrenches(w["t"], w["object_pos"], w["object_quat"], meta["mass"],
+                            np.asarray(meta["inertia"]), np.asarray(meta["gravity"]))[fr]
+    for n, t in enumerate(fr):
+        f = g["optimal_force_world"][n]
+        G = balance_matrix(w["contact_pos_world"][t], w["object_pos"][t])
+        left = G @ f.ravel() - req[n]
+        assert np.allclose(left, -g["balance_residual"][n], atol=1e-6)  # solver tolerance
+        act = w["contact_c"][t] > 0.5
+        nin = -w["contact_normal_world"][t]
+        fn = np.einsum("ia,ia->i", f, nin)
+        ft = np.linalg.norm(f - fn[:, None] * nin, axis=1)
+        mu = np.asarray(meta["contact_mu"])
+        assert np.all(ft[act] <= mu[act] * fn[act] + 1e-6) and np.all(fn <= 10.0 + 1e-6)
+        assert np.abs(f[~act]).max(initial=0.0) <= 1e-9
+    # exact balance wherever the plan itself is balanced exactly (every frame with 3 contacts)
+    three = w["contact_c"][fr].sum(axis=1) >= 3
+    rel = np.linalg.norm(g["balance_residual"], axis=1) / np.linalg.norm(req, axis=1)
+    assert rel[three].max() <= 1e-6
+    # torque limits and the frames with three contacts in force closure
+    assert metrics["peak_torque_ratio"] <= 1.0 + 1e-6
+    assert g["force_closure"][three].all()
+    assert (entry / "grasp_quality.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_stage_on_a_floating_plan_alone(catalogue_outputs):
+    res = _run(catalogue_outputs, "task=ball_rotate", "pipeline=floating_grasp")
+    assert "synthesis" not in res.records and "whole_hand" not in res.records
+    rec = res.records["grasp_quality"]
+    assert rec.state in ("computed", "cached"), rec.reason
+    _, g, metrics = _load(rec)
+    assert metrics["source"] == "floating"
+    assert g["joint_torque"].shape == (len(g["frame_index"]), 0)
+    fc = g["force_closure"]
+    assert fc.any() and np.all(g["epsilon_l1"][fc] > 0) and np.all(g["epsilon_l1"][~fc] == 0)
+    assert metrics["frames_without_force_closure"] == int((~fc).sum())

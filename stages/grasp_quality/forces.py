@@ -15,8 +15,11 @@ named instead of failing):
     normal:      f_n <= f_max - s
     torques:     (tau_min)_j + |J_j| s <= (J^T f)_j <= (tau_max)_j - |J_j| s
 
-The exact cone makes it a second-order cone programme, the pyramid a linear programme; both
-are built once in cvxpy with parameters (DPP) and re-solved per frame by Clarabel.
+The exact cone makes it a second-order cone programme, the pyramid a linear programme.
+:class:`GraspForcesModel` states it in cvxpy (parameters, DPP); :class:`GraspForces`, which the
+stage uses, writes the same programme in Clarabel's standard form (min q.x, A x + s = b,
+s in zero, non-negative and second-order cones) and solves it directly each frame, without
+cvxpy's per-solve canonicalisation; the tests hold the two to the same optimum.
 """
 from __future__ import annotations
 
@@ -41,8 +44,9 @@ class ForceSolution:
     residual: np.ndarray  # (6,) wrench left unbalanced (N, N m)
 
 
-class GraspForces:
-    """The per-frame programme for N contacts and (optionally) nq joint-torque rows."""
+class GraspForcesModel:
+    """The per-frame programme for N contacts and (optionally) nq joint-torque rows, in
+    cvxpy."""
 
     def __init__(self, N: int, mu: np.ndarray, f_max: float, nq: int = 0,
                  cone: str = "exact", force_scale: float = 1.0) -> None:
@@ -119,3 +123,115 @@ class GraspForces:
             return ForceSolution(np.zeros((self.N, 3)), -np.inf, status, np.full(6, np.inf))
         f = np.where(active[:, None], self.f.value, 0.0) * sc
         return ForceSolution(f, float(self.s.value) * sc, status, self.e.value * sc)
+
+
+class GraspForces:
+    """The same programme in Clarabel's standard form, assembled in numpy per frame.
+
+    x = (f (3N, in units of the force scale), s, e (6), t (6)); minimise -s + P sum t.
+    Rows: G f + e = w (zero cone); t -+ e >= 0, f_max - f_n - a s >= 0, BIG a -+ f >= 0,
+    torque rows (non-negative cone); per contact (mu f_n - c a s, t1.f, t2.f) in the
+    second-order cone (exact), or the four pyramid planes as non-negative rows.
+    """
+
+    def __init__(self, N: int, mu: np.ndarray, f_max: float, nq: int = 0,
+                 cone: str = "exact", force_scale: float = 1.0) -> None:
+        if cone not in ("exact", "pyramid"):
+            raise ValueError(f"cone: allowed exact, pyramid (got {cone!r})")
+        self.N, self.nq, self.cone = N, nq, cone
+        self.mu = np.asarray(mu, dtype=float)
+        self.scale = float(force_scale)
+        self.fmax = float(f_max) / self.scale
+        self.n = 3 * N + 13
+
+    def solve(self, G: np.ndarray, wrench: np.ndarray, normals: np.ndarray,
+              active: np.ndarray, JT: np.ndarray | None = None,
+              tau_min: np.ndarray | None = None, tau_max: np.ndarray | None = None
+              ) -> ForceSolution:
+        import clarabel
+        import scipy.sparse as sp
+
+        N, nq, sc = self.N, self.nq, self.scale
+        nv = self.n
+        S, E, Tt = 3 * N, 3 * N + 1, 3 * N + 7  # columns of s, e, t
+        a = active.astype(float)
+        t1, t2 = tangent_basis(normals)
+        blocks_A, blocks_b = [], []
+
+        def rows(A, b):
+            blocks_A.append(A)
+            blocks_b.append(b)
+
+        # zero cone: G f + e = w
+        A0 = np.zeros((6, nv))
+        A0[:, :3 * N] = G
+        A0[:, E:E + 6] = np.eye(6)
+        rows(A0, wrench / sc)
+        n_zero = 6
+        # non-negative rows, as A x <= b
+        A1 = np.zeros((12, nv))
+        A1[:6, E:E + 6], A1[:6, Tt:Tt + 6] = np.eye(6), -np.eye(6)
+        A1[6:, E:E + 6], A1[6:, Tt:Tt + 6] = -np.eye(6), -np.eye(6)
+        rows(A1, np.zeros(12))
+        A2 = np.zeros((7 * N, nv))
+        b2 = np.zeros(7 * N)
+        for i in range(N):
+            A2[i, 3 * i:3 * i + 3] = normals[i]
+            A2[i, S] = a[i]
+            b2[i] = self.fmax
+            r = N + 6 * i
+            A2[r:r + 3, 3 * i:3 * i + 3] = np.eye(3)
+            A2[r + 3:r + 6, 3 * i:3 * i + 3] = -np.eye(3)
+            b2[r:r + 6] = BIG * a[i]
+        rows(A2, b2)
+        n_nonneg = 12 + 7 * N
+        if nq:
+            norm = np.linalg.norm(JT, axis=1)
+            ok = norm > 1e-12
+            k = np.where(ok, 1.0 / np.where(ok, norm, 1.0), 0.0)
+            Ah = JT * k[:, None]
+            A3 = np.zeros((2 * nq, nv))
+            A3[:nq, :3 * N], A3[:nq, S] = Ah, 1.0
+            A3[nq:, :3 * N], A3[nq:, S] = -Ah, 1.0
+            b3 = np.concatenate([np.where(ok, tau_max * k / sc, BIG),
+                                 np.where(ok, -tau_min * k / sc, BIG)])
+            rows(A3, b3)
+            n_nonneg += 2 * nq
+        cones = [clarabel.ZeroConeT(n_zero)]
+        if self.cone == "pyramid":
+            A4 = np.zeros((4 * N, nv))
+            for i in range(N):
+                mp = self.mu[i] / np.sqrt(2.0)
+                c = np.sqrt(1.0 + mp**2)
+                for k, tk in enumerate((t1[i], t1[i] * -1.0, t2[i], t2[i] * -1.0)):
+                    A4[4 * i + k, 3 * i:3 * i + 3] = tk - mp * normals[i]
+                    A4[4 * i + k, S] = c * a[i]
+            rows(A4, np.zeros(4 * N))
+            n_nonneg += 4 * N
+            cones.append(clarabel.NonnegativeConeT(n_nonneg))
+        else:
+            cones.append(clarabel.NonnegativeConeT(n_nonneg))
+            A5 = np.zeros((3 * N, nv))
+            for i in range(N):
+                A5[3 * i, 3 * i:3 * i + 3] = -self.mu[i] * normals[i]
+                A5[3 * i, S] = np.sqrt(1.0 + self.mu[i]**2) * a[i]
+                A5[3 * i + 1, 3 * i:3 * i + 3] = -t1[i]
+                A5[3 * i + 2, 3 * i:3 * i + 3] = -t2[i]
+            rows(A5, np.zeros(3 * N))
+            cones += [clarabel.SecondOrderConeT(3)] * N
+        A = sp.csc_matrix(np.vstack(blocks_A))
+        b = np.concatenate(blocks_b)
+        q = np.zeros(nv)
+        q[S] = -1.0
+        q[Tt:Tt + 6] = PENALTY
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        solver = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, A, b, cones, settings)
+        sol = solver.solve()
+        status = str(sol.status)
+        if status not in ("Solved", "AlmostSolved"):
+            return ForceSolution(np.zeros((N, 3)), -np.inf, status.lower(), np.full(6, np.inf))
+        x = np.asarray(sol.x)
+        f = np.where(active[:, None], x[:3 * N].reshape(N, 3), 0.0) * sc
+        return ForceSolution(f, float(x[S]) * sc, "optimal" if status == "Solved"
+                             else "optimal_inaccurate", x[E:E + 6] * sc)
