@@ -16,19 +16,12 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from pipeline.app import compose_config  # noqa: E402
-from pipeline.regress import catalogue  # noqa: E402
+from _args import tasks_profile_overrides  # noqa: E402
 from pipeline.runner import prepare, run_pipeline  # noqa: E402
 
 
 def main(argv: list[str]) -> None:
-    tasks, profile, extra = catalogue(), "ci", []
-    for a in argv:
-        if a.startswith("tasks="):
-            tasks = [t for t in a[6:].strip("[]").split(",") if t]
-        elif a.startswith("profile="):
-            profile = a[8:]
-        else:
-            extra.append(a)
+    tasks, profile, extra = tasks_profile_overrides(argv)
     out = Path(tempfile.mkdtemp(prefix="bench-synthesis-"))
     print(f"{'task':<28} {'seconds':>8} {'joints':<16} {'track mm':>9} {'pen mm':>8} "
           f"{'ctrl':>6}  valid")

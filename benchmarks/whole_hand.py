@@ -19,19 +19,12 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from pipeline.app import compose_config  # noqa: E402
-from pipeline.regress import catalogue  # noqa: E402
+from _args import tasks_profile_overrides  # noqa: E402
 from pipeline.runner import prepare, run_pipeline  # noqa: E402
 
 
 def main(argv: list[str]) -> None:
-    tasks, profile, extra = catalogue(), "ci", []
-    for a in argv:
-        if a.startswith("tasks="):
-            tasks = [t for t in a[6:].strip("[]").split(",") if t]
-        elif a.startswith("profile="):
-            profile = a[8:]
-        else:
-            extra.append(a)
+    tasks, profile, extra = tasks_profile_overrides(argv)
     out = Path(tempfile.mkdtemp(prefix="bench-whole-hand-"))
     print(f"{'task':<28} {'hand s':>7} {'whole s':>8} {'tip mm':>7} {'pen mm':>7} "
           f"{'torque':>7} {'slip obj mm':>11} {'slip tip mm':>11}  valid")

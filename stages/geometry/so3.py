@@ -185,6 +185,16 @@ def angular_acceleration(q: np.ndarray, dt: float) -> np.ndarray:
     return np.gradient(w, dt, axis=0) if len(w) > 2 else np.zeros_like(w)
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis, broadcasting; np.cross without its axis bookkeeping, which
+    dominates for the small batches of the kinematics."""
+    a = np.asarray(a)
+    b = np.asarray(b)
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     v = np.asarray(v, dtype=float)
     m = np.zeros(v.shape[:-1] + (3, 3))

@@ -166,3 +166,32 @@ def starts_on_palm(finger: Any, link: int) -> bool:
     """Whether link ``link`` of a finger starts at the finger's base, on the palm (every link
     before it has zero length); such links are not checked against the palm."""
     return link < finger.joints and float(np.sum(finger.lengths[:link])) <= 1e-9
+
+
+@dataclass
+class ChainBody:
+    """A finger body at one configuration, with a bounding sphere for the broad phase."""
+
+    finger: int
+    link: int  # the tip is link = joints
+    geom: Any
+    R: np.ndarray
+    p: np.ndarray
+    radius: float  # a sphere of this radius about p holds the body
+
+
+def chain_bodies(fingers: Sequence[Any], chains: Sequence[Any], k: int) -> list[ChainBody]:
+    """Capsule links (zero-length ones left out) and sphere tips of every finger at the
+    configuration k of their batched chain states."""
+    out = []
+    for i, (f, st) in enumerate(zip(fingers, chains)):
+        for j in range(f.joints):
+            L = float(f.lengths[j])
+            if L <= 1e-6:
+                continue
+            g, R0, p0 = capsule_x(f.link_radius, L)
+            R = st.R[k, j]
+            out.append(ChainBody(i, j, g, R @ R0, st.o[k, j] + R @ p0, 0.5 * L + f.link_radius))
+        out.append(ChainBody(i, f.joints, sphere(f.tip_radius), np.eye(3), st.tip[k],
+                             f.tip_radius))
+    return out

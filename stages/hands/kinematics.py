@@ -65,7 +65,7 @@ def point_jacobian(state: ChainState, points: np.ndarray, f: Finger | None = Non
                    ) -> np.ndarray:
     """d point / dq for points (B, 3) rigidly attached to the last link: (B, 3, k) per joint,
     or (B, 3, dof) per coordinate when the finger is given (coupled joints summed)."""
-    J = np.cross(state.w, points[:, None, :] - state.o).transpose(0, 2, 1)
+    J = so3.cross(state.w, points[:, None, :] - state.o).transpose(0, 2, 1)
     if f is None or (f.dof == f.joints and np.all(f.ratio == 1.0)):
         return J
     out = np.zeros(J.shape[:2] + (f.dof,))
@@ -139,22 +139,22 @@ def tip_jacobian_derivatives(f: Finger, q: np.ndarray, axes_raw: np.ndarray,
     # --- joint angles
     dq = np.zeros((B, 3, k, k))
     for m in range(k):
-        dp = np.cross(w[:, m], p - o[:, m])  # (B, 3)
+        dp = so3.cross(w[:, m], p - o[:, m])  # (B, 3)
         for j in range(k):
             if m < j:
-                dw = np.cross(w[:, m], w[:, j])
-                do = np.cross(w[:, m], o[:, j] - o[:, m])
+                dw = so3.cross(w[:, m], w[:, j])
+                do = so3.cross(w[:, m], o[:, j] - o[:, m])
             else:
                 dw = np.zeros((B, 3))
                 do = np.zeros((B, 3))
-            dq[:, :, j, m] = np.cross(dw, lever[:, j]) + np.cross(w[:, j], dp - do)
+            dq[:, :, j, m] = so3.cross(dw, lever[:, j]) + so3.cross(w[:, j], dp - do)
     # --- lengths
     dl = np.zeros((B, 3, k, k))
     d_link = s.R[:, :, :, 0]  # (B, k, 3) direction of each link
     for n in range(k):
         for j in range(k):
             do = d_link[:, n] if n < j else np.zeros((B, 3))
-            dl[:, :, j, n] = np.cross(w[:, j], d_link[:, n] - do)
+            dl[:, :, j, n] = so3.cross(w[:, j], d_link[:, n] - do)
     # --- axes
     da = np.zeros((B, 3, k, k, 3))
     R_base = so3.to_matrix(f.base_quat)
@@ -169,18 +169,18 @@ def tip_jacobian_derivatives(f: Finger, q: np.ndarray, axes_raw: np.ndarray,
         dw_n = R_parent @ du_da  # d w_n / d a_n (B, 3, 3)
         for c in range(3):
             om = omega[:, :, c]
-            dp = np.cross(om, p - o[:, n])
+            dp = so3.cross(om, p - o[:, n])
             for j in range(k):
                 if j > n:
-                    dw = np.cross(om, w[:, j])
-                    do = np.cross(om, o[:, j] - o[:, n])
+                    dw = so3.cross(om, w[:, j])
+                    do = so3.cross(om, o[:, j] - o[:, n])
                 elif j == n:
                     dw = dw_n[:, :, c]
                     do = np.zeros((B, 3))
                 else:
                     dw = np.zeros((B, 3))
                     do = np.zeros((B, 3))
-                da[:, :, j, n, c] = np.cross(dw, lever[:, j]) + np.cross(w[:, j], dp - do)
+                da[:, :, j, n, c] = so3.cross(dw, lever[:, j]) + so3.cross(w[:, j], dp - do)
     # --- offset on the fingertip
     du = np.zeros((B, 3, k, 3))
     for j in range(k):
@@ -205,7 +205,7 @@ def link_point_jacobians(f: Finger, q: np.ndarray, axes_raw: np.ndarray, link: i
     da = np.zeros((B, 3, k, 3))
     R_base = so3.to_matrix(f.base_quat)
     for j in range(link + 1):
-        dq[:, :, j] = np.cross(s.w[:, j], P - s.o[:, j])
+        dq[:, :, j] = so3.cross(s.w[:, j], P - s.o[:, j])
         d_j = s.R[:, j, :, 0]
         dl[:, :, j] = d_j if j < link else np.asarray(along)[:, None] * d_j
         a = axes_raw[j]

@@ -26,31 +26,28 @@ from stages.tasks.model import ObjectModel, base_pose
 
 
 def _mapper():
-    """Run the multi-start on Dask when the stage runs under it: from inside a worker (a
-    sweep or the regression) through ``worker_client``, which leaves the worker's thread
-    while it waits, so that the starts can run on it; else on the process's client."""
+    """Run the multi-start on the Dask client of this process when there is one (a script
+    that drives the pipeline under a ``distributed.Client``). Inside a Dask worker (a sweep
+    job, the regression) the starts run in turn: the cluster is already busy with the jobs,
+    and starts that shared the worker's process would only contend for its GIL."""
     try:
-        from distributed import get_client, get_worker, worker_client
+        from distributed import get_client, get_worker
     except ImportError:
         return None
     try:
         get_worker()
+        return None
     except ValueError:
-        try:
-            client = get_client()
-        except ValueError:
-            return None
+        pass
+    try:
+        client = get_client()
+    except ValueError:
+        return None
 
-        def run(fn, args):
-            return client.gather([client.submit(fn, *a, pure=False) for a in args])
+    def run(fn, args):
+        return client.gather([client.submit(fn, *a, pure=False) for a in args])
 
-        return run
-
-    def run_inside(fn, args):
-        with worker_client() as client:
-            return client.gather([client.submit(fn, *a, pure=False) for a in args])
-
-    return run_inside
+    return run
 
 
 def run(ctx: Any) -> dict[str, Any]:

@@ -39,33 +39,6 @@ class Obstacle:
         return False
 
 
-@dataclass
-class _Body:
-    finger: int
-    link: int  # joints for the tip
-    geom: Any
-    R: np.ndarray
-    p: np.ndarray
-    radius: float  # of a sphere about p that holds the body (broad phase)
-
-
-def _bodies(s: Any, k: int) -> list[_Body]:
-    out = []
-    for i in range(len(s.vars)):
-        fin, st = s.finger_models[i], s.chain[i]
-        for j in range(fin.joints):
-            L = float(fin.lengths[j])
-            if L <= 1e-6:
-                continue
-            g, R0, p0 = col.capsule_x(fin.link_radius, L)
-            R = st.R[k, j]
-            out.append(_Body(i, j, g, R @ R0, st.o[k, j] + R @ p0,
-                             0.5 * L + fin.link_radius))
-        out.append(_Body(i, fin.joints, col.sphere(fin.tip_radius), np.eye(3), st.tip[k],
-                         fin.tip_radius))
-    return out
-
-
 class Collision:
     name = "collision"
 
@@ -107,7 +80,7 @@ class Collision:
         res, tb, row = [], TripletBuilder(), 0
         pending: list = []  # (finger, link, keyframe, witness, coef, row)
         for k in range(m.K):
-            bodies = _bodies(s, k)
+            bodies = col.chain_bodies(s.finger_models, s.chain, k)
             pairs = []
             for a in range(len(bodies)):
                 A = bodies[a]

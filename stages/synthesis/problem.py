@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from stages.geometry.penalty import sqrt_g
+from stages.hands.controllability import null_residual
 from stages.hands.kinematics import (finger_fk, morphology_jacobians, point_jacobian,
                                      tip_jacobian_derivatives, tip_point)
 from stages.hands.morphology import Finger
@@ -352,21 +353,10 @@ class JacNull:
             k = m.fingers[i].joints
             J, f, dJ = _controllability_blocks(s, i)
             w = np.sqrt(np.clip(m.c[:, i], 0.0, 1.0)) / m.force_scale
-            M = np.einsum("bai,baj->bij", J, J) + m.lam**2 * np.eye(k)
-            Minv = np.linalg.inv(M)
-            alpha = np.einsum("bij,baj,ba->bi", Minv, J, f)
-            res = f - np.einsum("bai,bi->ba", J, alpha)
-            rs.append((w[:, None] * res).ravel())
+            nr = null_residual(J, f, m.lam)
+            rs.append((w[:, None] * nr.res).ravel())
             if jac:
-                blocks = {}
-                for name, D in dJ.items():  # D: (K, 3, k, P)
-                    JtdJ = np.einsum("bai,bajp->bijp", J, D)
-                    rhs = (np.einsum("bajp,ba->bjp", D, f)
-                           - np.einsum("bijp,bj->bip", JtdJ + JtdJ.transpose(0, 2, 1, 3), alpha))
-                    dalpha = np.einsum("bij,bjp->bip", Minv, rhs)
-                    dres = -(np.einsum("bajp,bj->bap", D, alpha)
-                             + np.einsum("bai,bip->bap", J, dalpha))
-                    blocks[name] = w[:, None, None] * dres
+                blocks = {name: w[:, None, None] * nr.d_param(D) for name, D in dJ.items()}
                 _place(tb, row + 3 * np.arange(K), o, K, k, blocks)
             row += 3 * K
         return tb.residual(np.concatenate(rs))

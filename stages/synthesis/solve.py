@@ -9,6 +9,7 @@ import numpy as np
 from stages.geometry import so3
 from stages.hands import collision as col
 from stages.hands.analysis import track_ik
+from stages.hands.controllability import null_residual
 from stages.hands.kinematics import finger_fk, tip_point
 from stages.hands.morphology import Finger, Hand
 from stages.optim.cost import CostSum
@@ -217,10 +218,7 @@ def evaluate_design(model: SynthesisModel, x: np.ndarray) -> tuple[list[float], 
         track.append(float(err[act].max(initial=0.0)))
         J = s.dp[i]["q"]
         f = model.forces[:, i]
-        k = model.fingers[i].joints
-        M = np.einsum("bai,baj->bij", J, J) + model.lam**2 * np.eye(k)
-        alpha = np.linalg.solve(M, np.einsum("bai,ba->bi", J, f)[..., None])[..., 0]
-        left = np.linalg.norm(f - np.einsum("bai,bi->ba", J, alpha), axis=1)
+        left = np.linalg.norm(null_residual(J, f, model.lam).res, axis=1)
         fn = np.linalg.norm(f, axis=1)
         r = np.where(act & (fn > 1e-9), left / np.maximum(fn, 1e-12), 0.0)
         ratio.append(float(r.max(initial=0.0)))

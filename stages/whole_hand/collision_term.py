@@ -41,23 +41,6 @@ class FixedBody:
         return False
 
 
-def _bodies(s: WholeHandState, t: int) -> list[tuple[int, int, Any, np.ndarray, np.ndarray,
-                                                     float]]:
-    """(finger, link, geometry, R, p, bounding radius) of every hand body at frame t."""
-    out = []
-    for i, (f, st) in enumerate(zip(s.model.hand.fingers, s.chains)):
-        for j in range(f.joints):
-            L = float(f.lengths[j])
-            if L <= 1e-6:
-                continue
-            g, R0, p0 = col.capsule_x(f.link_radius, L)
-            R = st.R[t, j]
-            out.append((i, j, g, R @ R0, st.o[t, j] + R @ p0, 0.5 * L + f.link_radius))
-        out.append((i, f.joints, col.sphere(f.tip_radius), np.eye(3), st.tip[t],
-                    f.tip_radius))
-    return out
-
-
 class Collision:
     name = "collision"
 
@@ -65,90 +48,108 @@ class Collision:
         self.object_geom = object_geom
         self.object_radius = float(object_radius)
 
-    def _link_rows(self, s: WholeHandState, finger: int, link: int, t: int,
-                   point: np.ndarray, coef: np.ndarray) -> np.ndarray:
-        """coef . d point / d q_finger (dof,) for a point on ``link`` of ``finger``."""
+    @staticmethod
+    def _link_blocks(s: WholeHandState, finger: int, items: list) -> np.ndarray:
+        """coef . d w / d q_finger (B, dof) for witnesses w on the finger's links: items of
+        (link, frame, witness, coef); joint m moves a point on link l >= m by
+        w_m x (w - o_m), so the row is w_m . ((w - o_m) x coef)."""
         f = s.model.hand.fingers[finger]
         st = s.chains[finger]
-        last = min(link, f.joints - 1)
-        lever = point[None, :] - st.o[t, :last + 1]
-        dtheta = np.cross(st.w[t, :last + 1], lever) @ coef  # (last+1,)
-        return dtheta @ coupling_matrix(f)[:last + 1]
+        link = np.minimum(np.array([it[0] for it in items]), f.joints - 1)
+        t = np.array([it[1] for it in items])
+        W = np.array([it[2] for it in items])
+        coef = np.array([it[3] for it in items])
+        lever = W[:, None, :] - st.o[t]  # (B, k, 3)
+        dtheta = np.einsum("bka,bka->bk", st.w[t], so3.cross(lever, coef[:, None, :]))
+        dtheta *= np.arange(f.joints)[None, :] <= link[:, None]
+        return dtheta @ coupling_matrix(f)
 
     def evaluate(self, s: WholeHandState, jac: bool) -> Residual:
         m = s.model
         fs = s.floating
         Rb, bp = m.base_R, m.base_p
         slices = m.hand.q_slices()
-        fixed: list[FixedBody] = m.obstacles
-        res: list[float] = []
-        tb = TripletBuilder()
-        hand_items: dict[int, list] = {}  # finger -> [(row, t, block)]
-        obj_items: list = []  # (row, t, d pen/d p (3,), d pen/d delta (3,))
-        row = 0
+        eye = col.transform(np.eye(3), np.zeros(3))
+        # near pairs: (row, coal result, body A, body B or None, frame if B is the object
+        # else -1, frame)
+        near: list[tuple] = []
+        row0 = 0
         for t in range(m.T):
-            bodies = _bodies(s, t)
-            R_obj = Rb.T @ fs.Rm[t]
+            bodies = col.chain_bodies(m.hand.fingers, s.chains, t)
+            nb = len(bodies)
+            P = np.array([b.p for b in bodies])
+            rad = np.array([b.radius for b in bodies])
+            fin = np.array([b.finger for b in bodies])
+            ia, ib = np.triu_indices(nb, 1)
+            keep = fin[ia] != fin[ib]
+            ia, ib = ia[keep], ib[keep]
+            # broad phase for every pair at once: bounding spheres, planes
+            near_pair = (np.linalg.norm(P[ia] - P[ib], axis=1)
+                         <= rad[ia] + rad[ib] + m.eps)
             p_obj = Rb.T @ (fs.p[t] - bp)
-            T_obj = col.transform(R_obj, p_obj)
-            for a, (fa, la, ga, Ra, pa, ra) in enumerate(bodies):
-                Ta = col.transform(Ra, pa)
-                others = [(b, bodies[b]) for b in range(a + 1, len(bodies))
-                          if bodies[b][0] != fa]
-                for _, (fb, lb, gb, Rbd, pb, rb) in others:
-                    if np.linalg.norm(pa - pb) > ra + rb + m.eps:
-                        res.append(0.0)
-                    else:
-                        c = col.query(ga, Ta, gb, col.transform(Rbd, pb))
-                        r, d = sqrt_g(np.array([c.penetration]), m.eps)
-                        res.append(float(r[0]))
-                        if jac and d[0] != 0.0:
-                            hand_items.setdefault(fa, []).append(
-                                (row, t, self._link_rows(s, fa, la, t, c.point1,
-                                                         d[0] * c.normal)))
-                            hand_items.setdefault(fb, []).append(
-                                (row, t, self._link_rows(s, fb, lb, t, c.point2,
-                                                         -d[0] * c.normal)))
-                    row += 1
-                # the object
-                if np.linalg.norm(pa - p_obj) > ra + self.object_radius + m.eps:
-                    res.append(0.0)
-                else:
-                    c = col.query(ga, Ta, self.object_geom, T_obj)
-                    r, d = sqrt_g(np.array([c.penetration]), m.eps)
-                    res.append(float(r[0]))
-                    if jac and d[0] != 0.0:
-                        k = d[0] * c.normal
-                        hand_items.setdefault(fa, []).append(
-                            (row, t, self._link_rows(s, fa, la, t, c.point1, k)))
-                        n_w = Rb @ k
-                        lever = Rb @ c.point2 + bp - fs.p[t]
-                        obj_items.append((row, t, -n_w, n_w @ so3.skew(lever) @ fs.Jl[t]))
-                row += 1
-                for ob in fixed:
-                    if ob.name == "palm" and col.starts_on_palm(m.hand.fingers[fa], la):
-                        continue  # links that start at the base start on the palm
-                    if ob.far(pa, ra, m.eps):
-                        res.append(0.0)
-                    else:
-                        c = col.query(ga, Ta, ob.geom, col.transform(np.eye(3), np.zeros(3)))
-                        r, d = sqrt_g(np.array([c.penetration]), m.eps)
-                        res.append(float(r[0]))
-                        if jac and d[0] != 0.0:
-                            hand_items.setdefault(fa, []).append(
-                                (row, t, self._link_rows(s, fa, la, t, c.point1,
-                                                         d[0] * c.normal)))
-                    row += 1
+            near_obj = np.linalg.norm(P - p_obj, axis=1) <= rad + self.object_radius + m.eps
+            obs_pairs = [(a, ob) for ob in m.obstacles for a in range(nb)
+                         if not (ob.name == "palm"
+                                 and col.starts_on_palm(m.hand.fingers[bodies[a].finger],
+                                                        bodies[a].link))]
+            TA: dict[int, Any] = {}
+
+            def tr(a: int) -> Any:
+                if a not in TA:
+                    TA[a] = col.transform(bodies[a].R, bodies[a].p)
+                return TA[a]
+
+            for k in np.flatnonzero(near_pair):
+                A, B = bodies[ia[k]], bodies[ib[k]]
+                near.append((row0 + k, col.query(A.geom, tr(ia[k]), B.geom, tr(ib[k])), A, B,
+                             -1, t))
+            base = len(ia)
+            if near_obj.any():
+                T_obj = col.transform(Rb.T @ fs.Rm[t], p_obj)
+                for a in np.flatnonzero(near_obj):
+                    near.append((row0 + base + a, col.query(bodies[a].geom, tr(a),
+                                                            self.object_geom, T_obj),
+                                 bodies[a], None, t, t))
+            base += nb
+            for k, (a, ob) in enumerate(obs_pairs):
+                if not ob.far(bodies[a].p, bodies[a].radius, m.eps):
+                    near.append((row0 + base + k, col.query(bodies[a].geom, tr(a), ob.geom,
+                                                            eye), bodies[a], None, -1, t))
+            row0 += base + len(obs_pairs)
+        res = np.zeros(row0)
+        tb = TripletBuilder()
+        if not near:
+            return tb.residual(res)
+        pen = np.array([it[1].penetration for it in near])
+        r, d = sqrt_g(pen, m.eps)
+        rows = np.array([it[0] for it in near])
+        res[rows] = r
         if jac:
-            for i, items in hand_items.items():
-                rows = np.array([it[0] for it in items])
-                ts = np.array([it[1] for it in items])
-                blocks = np.array([it[2] for it in items])[:, None, :]
-                tb.add(rows, m.Q(ts, slices[i].start), blocks)
-            if obj_items:
+            per_finger: dict[int, list] = {}
+            obj_rows, obj_t, obj_p, obj_d = [], [], [], []
+            for (row, c, A, B, t_obj, t), dk in zip(near, d):
+                if dk == 0.0:
+                    continue
+                per_finger.setdefault(A.finger, []).append((A.link, t, c.point1,
+                                                            dk * c.normal, row))
+                if B is not None:  # the other body's witness moves the other way
+                    per_finger.setdefault(B.finger, []).append((B.link, t, c.point2,
+                                                                -dk * c.normal, row))
+                elif t_obj >= 0:  # the object's witness moves with the object's pose
+                    n_w = Rb @ (dk * c.normal)
+                    lever = Rb @ c.point2 + bp - fs.p[t]
+                    obj_rows.append(row)
+                    obj_t.append(t)
+                    obj_p.append(-n_w)
+                    obj_d.append(n_w @ so3.skew(lever) @ fs.Jl[t])
+            for i, items in per_finger.items():
+                blocks = self._link_blocks(s, i, items)
+                tb.add(np.array([it[4] for it in items]),
+                       m.Q(np.array([it[1] for it in items]), slices[i].start),
+                       blocks[:, None, :])
+            if obj_rows:
                 L = m.floating.layout
-                rows = np.array([it[0] for it in obj_items])
-                ts = np.array([it[1] for it in obj_items])
-                tb.add(rows, L.P(ts), np.array([it[2] for it in obj_items])[:, None, :])
-                tb.add(rows, L.D(ts), np.array([it[3] for it in obj_items])[:, None, :])
-        return tb.residual(np.asarray(res, dtype=float))
+                ts = np.array(obj_t)
+                tb.add(np.array(obj_rows), L.P(ts), np.array(obj_p)[:, None, :])
+                tb.add(np.array(obj_rows), L.D(ts), np.array(obj_d)[:, None, :])
+        return tb.residual(res)

@@ -18,7 +18,6 @@ def write_scene(path: Path, hand: Any, q: np.ndarray, t: np.ndarray, shape: Any,
                 forces: np.ndarray, c: np.ndarray, base_p: np.ndarray, base_q: np.ndarray,
                 force_length: float) -> int:
     """``force_length``: metres of arrow per newton."""
-    Rb = so3.to_matrix(base_q)
     verts, faces = fx.surface_mesh(shape, 16)
     chains = [finger_fk(f, q[:, s]) for f, s in zip(hand.fingers, hand.q_slices())]
     with fx.SceneWriter(path) as w:

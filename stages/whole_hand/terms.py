@@ -26,7 +26,9 @@ from typing import Any
 import numpy as np
 
 from stages.floating.problem import TERMS as FLOATING_TERMS
+from stages.geometry import so3
 from stages.geometry.penalty import sqrt_g
+from stages.hands.controllability import null_residual
 from stages.hands.kinematics import tip_jacobian_derivatives
 from stages.optim.cost import Residual, TripletBuilder
 from stages.whole_hand.problem import (ContactKinematics, WholeHandState, coupling_matrix)
@@ -94,7 +96,7 @@ def _tip_axis(ck: ContactKinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray
     nu = np.linalg.norm(ck.u, axis=1)
     unit = ck.u / np.maximum(nu, 1e-12)[:, None]
     a = np.einsum("tab,tb->ta", ck.R_tip, unit)
-    da_dq = np.cross(ck.axes.transpose(0, 2, 1), a[:, None, :]).transpose(0, 2, 1)
+    da_dq = so3.cross(ck.axes.transpose(0, 2, 1), a[:, None, :]).transpose(0, 2, 1)
     proj = (np.eye(3) - unit[:, :, None] * unit[:, None, :]) / np.maximum(nu, 1e-12)[:, None,
                                                                                       None]
     da_du = ck.R_tip @ proj
@@ -160,30 +162,17 @@ class JacNull:
         T = m.T
         rs, tb, row = [], TripletBuilder(), 0
         for j, ck in enumerate(s.contacts):
-            J = ck.J_palm
-            k = J.shape[2]
-            f = _force_palm(s, j)
             w = m.c[:, j] / m.floating.force_scale
-            M = np.einsum("tai,taj->tij", J, J) + m.lam**2 * np.eye(k)
-            Minv = np.linalg.inv(M)
-            alpha = np.einsum("tij,taj,ta->ti", Minv, J, f)
-            res = f - np.einsum("tai,ti->ta", J, alpha)
-            rs.append((w[:, None] * res).ravel())
+            nr = null_residual(ck.J_palm, _force_palm(s, j), m.lam)
+            rs.append((w[:, None] * nr.res).ravel())
             if jac:
                 rows = row + 3 * np.arange(T)
-                P = np.eye(3) - np.einsum("tai,tij,tbj->tab", J, Minv, J)
-                tb.add(rows, fl.F(np.arange(T), j), w[:, None, None] * P @ m.base_R.T)
+                tb.add(rows, fl.F(np.arange(T), j),
+                       w[:, None, None] * nr.d_force() @ m.base_R.T)
                 D = _jacobian_derivatives(s, ck)
                 for name, cols in (("q", m.Q(np.arange(T), ck.cols[0])),
                                    ("u", m.U(np.arange(T), j))):
-                    dJ = D[name]
-                    JtdJ = np.einsum("tai,tajp->tijp", J, dJ)
-                    rhs = (np.einsum("tajp,ta->tjp", dJ, f)
-                           - np.einsum("tijp,tj->tip", JtdJ + JtdJ.transpose(0, 2, 1, 3), alpha))
-                    dalpha = np.einsum("tij,tjp->tip", Minv, rhs)
-                    dres = -(np.einsum("tajp,tj->tap", dJ, alpha)
-                             + np.einsum("tai,tip->tap", J, dalpha))
-                    tb.add(rows, cols, w[:, None, None] * dres)
+                    tb.add(rows, cols, w[:, None, None] * nr.d_param(D[name]))
             row += 3 * T
         return tb.residual(np.concatenate(rs) if rs else np.zeros(0))
 
