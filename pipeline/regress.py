@@ -189,7 +189,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from pipeline.cluster import dask_client
     from pipeline.progress import counter
 
-    console = Console(stderr=False)
+    # a pipe gets the width of a terminal, not rich's 80 columns
+    console = Console(stderr=False, width=None if sys.stdout.isatty() else 150)
     t0 = time.perf_counter()
     results: dict[str, dict] = {}
     with dask_client(opts["address"], opts["workers"]) as client:

@@ -119,3 +119,11 @@ def test_unreachable_reference_hand_says_so(catalogue_outputs):
     rec = result.records["reference_hand"]
     assert rec.state == "failed" and "cannot reach contact" in rec.reason
     assert result.records["whole_hand"].state == "skipped"
+
+
+def test_a_second_run_finds_every_stage_cached(catalogue_outputs):
+    _, first = run(catalogue_outputs, "vertical_flip", "designed")
+    assert list(first.records) == ["motion", "floating", "synthesis", "whole_hand",
+                                   "grasp_quality"]
+    _, second = run(catalogue_outputs, "vertical_flip", "designed")
+    assert all(r.state == "cached" for r in second.records.values())
