@@ -125,10 +125,11 @@ def run_validators(cfg: DictConfig, names: list[str]) -> None:
 def prepare(cfg: DictConfig) -> tuple[dict, Dag, list[str], set[str]]:
     """Every check that must pass before anything is computed or written."""
     container = validate(cfg)
+    # the validators first: a bad group value (hand.kind) is named before the DAG it shapes
+    run_validators(cfg, list(container["pipeline"].get("validators") or ()))
     dag = Dag.from_config(container["pipeline"]["stages"])
     selected = dag.select(container.get("stages") or (), container.get("until"))
     force = dag.check_force(container.get("force") or ())
-    run_validators(cfg, list(container["pipeline"].get("validators") or ()))
     return container, dag, selected, force
 
 
