@@ -47,8 +47,8 @@ def main(argv: list[str]) -> None:
     warm, m2 = run(args)
     print(f"{task} under profile={profile}")
     print(f"{'stage':<16} {'cold s':>8} {'state':<9} {'cached s':>9} {'state':<9}")
-    for name, rec in m1["stages"].items():
-        rec2 = m2["stages"][name]
+    for name in m1["selected"]:
+        rec, rec2 = m1["stages"][name], m2["stages"][name]
         print(f"{name:<16} {rec['seconds']:8.2f} {rec['state']:<9} {rec2['seconds']:9.2f} "
               f"{rec2['state']:<9}")
     print(f"{'wall (process)':<16} {cold:8.2f} {'':<9} {warm:9.2f}")
