@@ -217,6 +217,14 @@ def _run(outputs, *overrides):
     return run_pipeline(cfg, prepare(cfg))
 
 
+def res_entry(res, stage):
+    from pathlib import Path
+
+    from pipeline.cache import Entry
+
+    return Entry(stage, res.records[stage].key, Path(res.records[stage].path))
+
+
 def _load(rec):
     import json
     from pathlib import Path
@@ -229,15 +237,12 @@ def _load(rec):
 
 @pytest.mark.slow
 def test_stage_on_a_whole_hand_plan(catalogue_outputs):
-    import json
-
     res = _run(catalogue_outputs, "task=vertical_flip")
     rec = res.records["grasp_quality"]
     assert rec.state in ("computed", "cached"), rec.reason
     entry, g, metrics = _load(rec)
     _, w, _ = _load(res.records["whole_hand"])
-    meta = json.loads((entry.parent.parent / "whole_hand" / res.records["whole_hand"].key
-                       / "meta.json").read_text())
+    meta = res_entry(res, "whole_hand").meta
     fr = g["frame_index"]
     F, N = len(fr), w["contact_c"].shape[1]
     assert g["optimal_force_world"].shape == (F, N, 3)
@@ -264,8 +269,16 @@ def test_stage_on_a_whole_hand_plan(catalogue_outputs):
     three = w["contact_c"][fr].sum(axis=1) >= 3
     rel = np.linalg.norm(g["balance_residual"], axis=1) / np.linalg.norm(req, axis=1)
     assert rel[three].max() <= 1e-6
-    # torque limits and the frames with three contacts in force closure
+    # the optimal forces' joint torques, recomputed from the hand, within the limits
+    from stages.grasp_quality import _hand
+
+    hand = _hand(res_entry(res, "whole_hand"), w)
+    for n, t in enumerate(fr):
+        tau = hand.torque_map(int(t), N) @ g["optimal_force_world"][n].ravel()
+        assert np.allclose(tau, g["joint_torque"][n], atol=1e-9)
+        assert np.all(np.abs(tau) <= hand.hand.tau_max * (1 + 1e-6))
     assert metrics["peak_torque_ratio"] <= 1.0 + 1e-6
+    # the frames with three contacts are in force closure
     assert g["force_closure"][three].all()
     assert (entry / "grasp_quality.png").stat().st_size > 1000
 

@@ -80,15 +80,26 @@ def test_whole_hand_plan_is_valid(catalogue_outputs, task, hand):
     assert np.all(q >= hnd.q_min - 0.01) and np.all(q <= hnd.q_max + 0.01)
     assert np.all(np.abs(tau) <= hnd.tau_max[None, :] * (1 + 1e-9))
     assert np.allclose(tau, a["joint_torque"], atol=1e-9)
-    # no penetration beyond 1 mm: hand against itself, the object, the palm side and table
+    # no penetration beyond 1 mm at any frame: hand against itself, the object, the palm
+    # (the half-space behind it, on the side away from the object) and the table
     geom = col.object_geometry(shape)
-    for t in range(0, len(q), 3):
+    side = 1.0 if float(np.mean((a["object_pos"] - bp) @ Rb[:, 2])) >= 0 else -1.0
+    fixed = [("palm", col.halfspace([0.0, 0.0, side], 0.0))]
+    if cfg.task.table is not None:  # the world solid z <= h, in the palm frame
+        fixed.append(("table", col.halfspace(Rb.T @ [0.0, 0.0, 1.0],
+                                             float(cfg.task.table.height) - bp[2])))
+    eye = col.transform(np.eye(3), np.zeros(3))
+    for t in range(len(q)):
         bodies = col.hand_bodies(hnd, q[t])
         T_obj = col.transform(Rb.T @ so3.to_matrix(a["object_quat"][t]),
                               Rb.T @ (a["object_pos"][t] - bp))
         for k, A in enumerate(bodies):
             TA = col.transform(A.R, A.p)
             assert col.query(A.geom, TA, geom, T_obj).penetration <= 1e-3
+            for name, g in fixed:
+                if name == "palm" and col.starts_on_palm(hnd.fingers[A.finger], A.link):
+                    continue  # links that start at a finger's base start on the palm
+                assert col.query(A.geom, TA, g, eye).penetration <= 1e-3, (name, A.name, t)
             for B in bodies[k + 1:]:
                 if B.finger != A.finger:
                     assert col.query(A.geom, TA, B.geom,

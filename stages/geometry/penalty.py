@@ -40,3 +40,12 @@ def sqrt_g(x: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray]:
     r = np.where(big, r_big, u**1.5 / np.sqrt(6 * eps))
     d = np.where(big, x / r_big, 1.5 * np.sqrt(u / (6 * eps)))
     return r, d
+
+
+def limit_residuals(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, eps: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Residuals (sqrt(g(x - hi)), sqrt(g(lo - x))) stacked (2n,) and their slopes with
+    respect to x (2n,): the jointLimits term of 000 for coordinates x with bounds lo, hi."""
+    r1, d1 = sqrt_g(x - hi, eps)
+    r2, d2 = sqrt_g(lo - x, eps)
+    return np.concatenate([r1, r2]), np.concatenate([d1, -d2])

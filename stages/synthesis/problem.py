@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stages.geometry.penalty import sqrt_g
+from stages.geometry.penalty import limit_residuals, sqrt_g
 from stages.hands.controllability import null_residual
 from stages.hands.kinematics import (finger_fk, morphology_jacobians, point_jacobian,
                                      tip_jacobian_derivatives, tip_point)
@@ -239,16 +239,12 @@ class JointLimits:
         for i, (v, o) in enumerate(zip(s.vars, s.offs)):
             f = m.fingers[i]
             q = v["q"].ravel()
-            hi = np.tile(f.q_max, m.K)
-            lo = np.tile(f.q_min, m.K)
-            r1, d1 = sqrt_g(q - hi, m.eps)
-            r2, d2 = sqrt_g(lo - q, m.eps)
-            rs.extend([r1, r2])
+            r, d = limit_residuals(q, np.tile(f.q_min, m.K), np.tile(f.q_max, m.K), m.eps)
+            rs.append(r)
             if jac:
                 cols = o["q"] + np.arange(len(q))
-                tb.add(row + np.arange(len(q)), cols, d1)
-                tb.add(row + len(q) + np.arange(len(q)), cols, -d2)
-            row += 2 * len(q)
+                tb.add(row + np.arange(len(r)), np.concatenate([cols, cols]), d)
+            row += len(r)
         return tb.residual(np.concatenate(rs))
 
 

@@ -18,7 +18,6 @@ from omegaconf import OmegaConf
 
 from pipeline.errors import StageFailed
 from stages.floating.postprocess import postprocess
-from stages.floating.problem import FloatingState
 from stages.floating.solve import build_model
 from stages.floating.validity import check, force_bound, torque_bound
 from stages.geometry import so3
@@ -74,10 +73,10 @@ def run(ctx: Any) -> dict[str, Any]:
                        second_axes=tip_axes(model, res.x))
     x = model.join(post.x, q, u)
     valid = check(fm, post.x, goals["goal_pos"][-1], goals["goal_quat"][-1])
-    hc = hand_checks(model, x)
-    pen = max_penetration(model, x)
     s = WholeHandState(model, x)
-    fs = FloatingState(fm, post.x)
+    fs = s.floating
+    hc = hand_checks(s)
+    pen = max_penetration(s)
     tips = np.stack([ck.p for ck in s.contacts], axis=1)
     tau = hc.pop("joint_torque")
     ctx.save_arrays(

@@ -156,9 +156,9 @@ def tip_axes(model: WholeHandModel, x: np.ndarray) -> np.ndarray:
     return out
 
 
-def hand_checks(model: WholeHandModel, x: np.ndarray) -> dict[str, Any]:
+def hand_checks(s: WholeHandState) -> dict[str, Any]:
     """The hand's side of the validity of DESIGN 6.3, as numbers."""
-    s = WholeHandState(model, x)
+    model = s.model
     fs = s.floating
     hand = model.hand
     active = fs.c[:, :model.Nh] > 0.5
@@ -195,10 +195,10 @@ def hand_checks(model: WholeHandModel, x: np.ndarray) -> dict[str, Any]:
     }
 
 
-def max_penetration(model: WholeHandModel, x: np.ndarray) -> float:
+def max_penetration(s: WholeHandState) -> float:
     """Worst penetration (m) over all frames by coal: finger against finger, the object, the
     palm (links that start on it excluded) and the table."""
-    s = WholeHandState(model, x)
+    model = s.model
     fs = s.floating
     hand = model.hand
     geom = col.object_geometry(model.floating.shape)
@@ -220,11 +220,6 @@ def max_penetration(model: WholeHandModel, x: np.ndarray) -> float:
                     continue
                 worst = max(worst, col.query(A.geom, TA, ob.geom, eye).penetration)
     return float(worst)
-
-
-def fingertip_points_world(model: WholeHandModel, x: np.ndarray) -> np.ndarray:
-    s = WholeHandState(model, x)
-    return np.stack([ck.p for ck in s.contacts], axis=1)
 
 
 def assign_fingers(hand: Hand, targets: np.ndarray, seed: int) -> tuple[np.ndarray,

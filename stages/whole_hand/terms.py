@@ -21,13 +21,14 @@ Optimization"), each a residual with an exact sparse Jacobian:
 """
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from typing import Any
 
 import numpy as np
 
 from stages.floating.problem import TERMS as FLOATING_TERMS
 from stages.geometry import so3
-from stages.geometry.penalty import sqrt_g
+from stages.geometry.penalty import limit_residuals
 from stages.hands.controllability import null_residual
 from stages.hands.kinematics import tip_jacobian_derivatives
 from stages.optim.cost import Residual, TripletBuilder
@@ -235,16 +236,12 @@ class JointLimits:
         m = s.model
         hand = m.hand
         q = s.q.ravel()
-        hi = np.tile(hand.q_max, m.T)
-        lo = np.tile(hand.q_min, m.T)
-        r1, d1 = sqrt_g(q - hi, m.eps)
-        r2, d2 = sqrt_g(lo - q, m.eps)
+        r, d = limit_residuals(q, np.tile(hand.q_min, m.T), np.tile(hand.q_max, m.T), m.eps)
         tb = TripletBuilder()
         if jac:
             cols = m.n_floating + np.arange(len(q))
-            tb.add(np.arange(len(q)), cols, d1)
-            tb.add(len(q) + np.arange(len(q)), cols, -d2)
-        return tb.residual(np.concatenate([r1, r2]))
+            tb.add(np.arange(len(r)), np.concatenate([cols, cols]), d)
+        return tb.residual(r)
 
 
 class JointAcceleration:
@@ -268,16 +265,19 @@ class JointAcceleration:
         return tb.residual(res)
 
 
-class _Slippage:
-    """c_t c_{t-1} |f_t| / F (x_t - x_{t-1}) / dt for a contact's point x on one surface."""
+class _Slippage(ABC):
+    """c_t c_{t-1} |f_t| / F (x_t - x_{t-1}) / dt for a contact's point x on one surface;
+    the two slippage terms differ only in which point that is."""
 
     name = ""
 
+    @abstractmethod
     def columns(self, s: WholeHandState, t: np.ndarray, j: int) -> np.ndarray:
-        raise NotImplementedError
+        """Columns of x_tj in the variable vector (first of three)."""
 
+    @abstractmethod
     def points(self, s: WholeHandState, j: int) -> np.ndarray:
-        raise NotImplementedError
+        """x_tj over every frame (T, 3)."""
 
     def evaluate(self, s: WholeHandState, jac: bool) -> Residual:
         m = s.model
