@@ -5,7 +5,7 @@
    (c above ``c_keep``) are put back and the frame is solved again; failing that, every
    contact whose point lies within ``SURFACE_TOL`` of the surface.
 2. Put active contact points on the surface (their projection; ci_object has them within a
-   fraction of a millimetre already).
+   fraction of a millimetre already), keeping the normal the optimiser used at edges.
 3. With the motion and the contact points fixed, the forces of each frame are a convex
    problem: the Newton-Euler equalities, a second-order friction cone per active contact, and
    the forces nearest to the optimised ones. A per-frame conic programme (cvxpy, Clarabel)
@@ -26,6 +26,8 @@ from stages.geometry import so3
 
 #: contacts this near the surface may be used by the force solve (m)
 SURFACE_TOL = 1e-3
+#: how far outside the surface a snapped contact point is put, along its own normal (m)
+SNAP_OFFSET = 1e-9
 #: weight of the L1 penalty on the Newton-Euler residual (exact once above the multipliers)
 PENALTY = 1e4
 
@@ -123,7 +125,13 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
     L = model.layout
     v = {k: a.copy() for k, a in L.split(x).items()}
     c = (v["c"] > 0.5).astype(float)
-    closest, _, sd = model.shape.project(v["r"])
+    closest, normal, sd = model.shape.project(v["r"])
+    # A point on an edge or rim has a cone of normals, and the exact edge point takes one
+    # face's by tie-break (up to 90 degrees from the one the optimiser used, and from the
+    # fingertip's). Where the surface point's normal is not the optimised point's, the point
+    # goes a nanometre outside along the latter, which keeps it; elsewhere it is exact.
+    at_edge = np.einsum("...a,...a->...", model.shape.project(closest)[1], normal) < 1 - 1e-9
+    closest = closest + np.where(at_edge[..., None], SNAP_OFFSET * normal, 0.0)
     # a table contact can only be used where its point is on the table
     s0 = FloatingState(model, x)
     on_table = ~model.is_env[None, :] | (np.abs(s0.w[..., 2] - model.table_height)
