@@ -111,6 +111,8 @@ def _summary(stage: Stage, metrics: dict) -> str:
 
 def _print_line(rec: StageRecord, stage: Stage) -> None:
     extra = rec.reason if rec.state in ("failed", "skipped") else _summary(stage, rec.metrics)
+    if rec.status == "short":
+        extra = f"{rec.metrics.get('reason', '')}; {extra}"
     print(f"{rec.name:<15} {rec.state:<9} {rec.seconds:8.2f} s  {rec.status:<13} {extra}",
           flush=True)
 
@@ -144,6 +146,12 @@ def _run_dir(container: dict) -> Path:
             / f"{stamp}_{label}_{uuid.uuid4().hex[:6]}")
 
 
+#: statuses of a usable result: ``short`` is one below its stage's own quality bar that later
+#: stages may still build on (a stage says so only where its config allows it); its
+#: ``reason`` is printed on the stage's line
+USABLE = ("ok", "short")
+
+
 def _compute(stage: Stage, fn: Callable, ctx: StageContext) -> tuple[dict, str | None]:
     """Run the stage; returns its metrics and None, or metrics and the failure reason."""
     try:
@@ -159,7 +167,7 @@ def _compute(stage: Stage, fn: Callable, ctx: StageContext) -> tuple[dict, str |
     metrics = dict(metrics)
     metrics.setdefault("status", "ok")
     metrics.setdefault("converged", True)
-    if metrics["status"] != "ok":
+    if metrics["status"] not in USABLE:
         return metrics, str(metrics.get("reason", metrics["status"]))
     return metrics, None
 

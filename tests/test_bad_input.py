@@ -25,6 +25,8 @@ CASES = [
     (["task.motion=[{type: translate, duration: 1.0}]"], "task.motion[0].delta"),
     (["hand=karlsruhe", "hand.fingers.0.axes=[[0,0,0],[0,1,0],[0,1,0]]"], "hand"),
     (["hand.kind=robotic"], "hand.kind"),
+    (["stage.synthesis.on_short=maybe"], "stage.synthesis.on_short"),
+    (["stage.grasp_quality.cone=round"], "stage.grasp_quality.cone"),
 ]
 
 

@@ -144,6 +144,17 @@ def test_failed_stage_is_recorded_not_cached(outputs):
     assert stage_states(res.stdout) == {"a": "cached", "b": "computed", "c": "computed"}
 
 
+def test_short_result_is_cached_and_used_downstream(outputs):
+    res = run_pipeline_cli(outputs, "stage.short=b")
+    assert res.returncode == 0, res.stderr
+    assert stage_states(res.stdout) == {"a": "computed", "b": "computed", "c": "computed"}
+    line = next(ln for ln in res.stdout.splitlines() if ln.startswith("b "))
+    assert "short" in line and "b is short" in line
+    assert len(entries(outputs, "b")) == 1
+    res = run_pipeline_cli(outputs, "stage.short=b")
+    assert stage_states(res.stdout) == {"a": "cached", "b": "cached", "c": "cached"}
+
+
 def test_callables_outside_allowed_packages_are_refused(outputs):
     env = env_with()
     env["PIPELINE_STAGE_PACKAGES"] = ""

@@ -38,3 +38,4 @@ stages:
 validators:
   - stages.tasks.validate.check_task
   - stages.hands.validate.check_hand
+  - stages.params.check_choices

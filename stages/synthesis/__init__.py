@@ -113,8 +113,14 @@ def run(ctx: Any) -> dict[str, Any]:
           and metrics["controllability_max"] <= float(params["ratio_tol"]))
     metrics["valid"] = bool(ok)
     if not ok:
+        reason = (f"design falls short: tracking {metrics['tracking_max'] * 1e3:.2f} mm, "
+                  f"penetration {pen * 1e3:.2f} mm, joint limits {viol:.3f} rad, "
+                  f"controllability {metrics['controllability_max']:.3f}")
+        if params.get("on_short", "fail") == "continue":
+            # the whole-hand stage re-fits the motion to this hand and checks it on its own
+            # bars; the design is kept, marked short
+            metrics.update(status="short", reason=reason)
+            return metrics
         metrics["status"] = "invalid"
-        raise StageFailed(f"design falls short: tracking {metrics['tracking_max'] * 1e3:.2f} mm, "
-                          f"penetration {pen * 1e3:.2f} mm, joint limits {viol:.3f} rad, "
-                          f"controllability {metrics['controllability_max']:.3f}", metrics)
+        raise StageFailed(reason, metrics)
     return metrics

@@ -3,7 +3,8 @@
 a -> b -> c, each reading one value under ``stage.``; every computation appends a line to the
 file named by FIXTURE_LOG, so tests count computations across processes. FIXTURE_SLEEP=<stage>
 makes that stage write half an artifact, touch FIXTURE_MARK and sleep (to be killed);
-FIXTURE_DELAY=<stage> makes it take two seconds (to overlap two processes).
+FIXTURE_DELAY=<stage> makes it take two seconds (to overlap two processes). ``stage.fail``
+names a stage that fails, ``stage.short`` one whose result is usable but short of its bar.
 """
 from __future__ import annotations
 
@@ -39,6 +40,8 @@ def _stage(name: str, ctx: Any) -> dict:
         raise StageFailed(f"{name} did not converge", {"cost": 1.0})
     ctx.save_arrays(value=np.array(value + upstream))
     (ctx.path(f"{name}.txt")).write_text(f"{name} = {value + upstream}\n")
+    if ctx.cfg.stage.get("short") == name:
+        return {"value": value + upstream, "status": "short", "reason": f"{name} is short"}
     return {"value": value + upstream}
 
 
