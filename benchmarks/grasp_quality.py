@@ -3,8 +3,9 @@
     .venv/bin/python benchmarks/grasp_quality.py [frames=200]
 
 1. Per-frame time of the analysis for 4 contacts with an 8-edge pyramid, the grasp-force
-   optimisation included: the stage's programme (built once with cvxpy parameters, re-solved
-   by Clarabel each frame), against building the same cvxpy problem anew every frame. The
+   optimisation included: the stage's programme (Clarabel's standard form, one solver whose
+   data is updated each frame), against the same analysis building its cvxpy problem anew
+   every frame (and against cvxpy's parametrised re-solve). The
    frames are a four-finger grasp of a sphere drifting over the frames, with a random hand
    Jacobian and torque limits.
 2. On the egg grasp of the Karlsruhe hand (egg_rotate, first frame of its whole-hand plan,
@@ -87,13 +88,18 @@ def per_frame(frames: int) -> None:
         dpp.solve(G, w, n, act, A, -tau, tau)
         t_ours.append(t1 - t0)
         t_dpp.append(time.perf_counter() - t1)
+    t_whole_rebuild = []
     for P, n, w in data[: max(10, frames // 10)]:
         t0 = time.perf_counter()
         GraspForcesModel(4, mu, 10.0, 12, "exact").solve(balance_matrix(P, c), w, n, act, A,
                                                          -tau, tau)
-        t_rebuild.append(time.perf_counter() - t0)
-    core, full, reb, dp, our = (1e3 * np.median(x) for x in (t_core, t_full, t_rebuild,
-                                                             t_dpp, t_ours))
+        t1 = time.perf_counter()
+        an.quality(P, n, c, act, exact=False)
+        t_rebuild.append(t1 - t0)
+        t_whole_rebuild.append(time.perf_counter() - t0)
+    core, full, reb, dp, our, whole_reb = (
+        1e3 * np.median(x) for x in (t_core, t_full, t_rebuild, t_dpp, t_ours,
+                                     t_whole_rebuild))
     print(f"per frame, 4 contacts, m = 8, {frames} frames (median ms)")
     print(f"  {'analysis: L1 wrench space + grasp forces (exact cones) + torques':<66} "
           f"{core:8.2f}")
@@ -101,8 +107,11 @@ def per_frame(frames: int) -> None:
     print(f"  {'grasp forces: Clarabel standard form (the stage)':<66} {our:8.2f}")
     print(f"  {'grasp forces: cvxpy with parameters (DPP), re-solved':<66} {dp:8.2f}")
     print(f"  {'grasp forces: cvxpy problem rebuilt every frame':<66} {reb:8.2f}")
-    print(f"  rebuilt cvxpy / whole analysis: {reb / core:.1f}x; "
-          f"rebuilt cvxpy / our force solve: {reb / our:.1f}x")
+    print(f"  {'analysis as in the first row, its force programme rebuilt in cvxpy':<66} "
+          f"{whole_reb:8.2f}")
+    print(f"  whole analysis, rebuilt cvxpy / ours: {whole_reb / core:.1f}x; "
+          f"rebuilt cvxpy alone / whole analysis: {reb / core:.1f}x; "
+          f"force solve, rebuilt / ours: {reb / our:.1f}x")
 
 
 def egg_frame():

@@ -171,6 +171,54 @@ def test_the_clarabel_standard_form_matches_the_cvxpy_model(cone):
         assert np.allclose(a.residual, b.residual, atol=1e-7)
 
 
+@pytest.mark.parametrize("cone", ["exact", "pyramid"])
+def test_one_persistent_solver_over_frames_matches_a_fresh_one_per_frame(cone):
+    """The stage updates one Clarabel solver's data frame after frame (contacts moving,
+    contacts switching off and on, torque rows changing); every frame must give what a
+    solver built for that frame alone gives."""
+    rng = np.random.default_rng(7)
+    P0, n0 = tetrahedron()
+    mu = np.full(4, 0.6)
+    JT0 = rng.normal(size=(5, 12)) * 0.03
+    tau = np.full(5, 0.25)
+    kept = GraspForces(4, mu, 4.0, 5, cone)
+    actives = [np.ones(4, bool), np.array([True, True, True, False]),
+               np.array([False, True, True, True]), np.ones(4, bool)]
+    for k in range(12):
+        n = n0 + 0.05 * rng.normal(size=n0.shape)
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        P = P0 + 0.002 * rng.normal(size=P0.shape)
+        G = balance_matrix(P, np.zeros(3))
+        JT = JT0 + 0.005 * rng.normal(size=JT0.shape)
+        w = np.concatenate([[0.05, 0.0, 0.98], rng.normal(size=3) * 1e-3])
+        active = actives[k % len(actives)]
+        a = kept.solve(G, w, n, active, JT, -tau, tau)
+        b = GraspForces(4, mu, 4.0, 5, cone).solve(G, w, n, active, JT, -tau, tau)
+        assert a.status == b.status
+        assert abs(a.margin - b.margin) <= 1e-7 * max(1.0, abs(b.margin))
+        assert np.allclose(a.forces, b.forces, atol=1e-6)
+
+
+def test_unmerged_and_joggled_hulls_agree():
+    """The stage's hull goes without merging first (Q0) and joggles (QJ) only where Qhull
+    reports a precision error: both give the same epsilon and volume."""
+    from scipy.spatial import ConvexHull
+
+    rng = np.random.default_rng(11)
+    P0, n0 = tetrahedron()
+    mu = np.full(4, 0.6)
+    for _ in range(10):
+        n = n0 + 0.1 * rng.normal(size=n0.shape)
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        W = wrenches(wrench_maps(P0, np.zeros(3), 0.04), pyramid_edges(n, mu, 8))
+        q = l1_quality(W)
+        joggled = ConvexHull(W.reshape(-1, 6), qhull_options="QJ")
+        eps_j = float((-joggled.equations[:, -1]).min())
+        assert q.force_closure
+        assert abs(q.epsilon - eps_j) <= 1e-9 * max(eps_j, 1e-12)
+        assert abs(q.volume - joggled.volume) <= 1e-8 * joggled.volume
+
+
 def test_joint_torques_agree_with_virtual_work():
     """tau . dq = sum_k F_k . dp_k: the stage's torque map against central differences of
     the fingertip points, on a reference hand with coupled joints (DLR Hand II)."""

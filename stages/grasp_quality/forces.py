@@ -132,6 +132,10 @@ class GraspForces:
     Rows: G f + e = w (zero cone); t -+ e >= 0, f_max - f_n - a s >= 0, BIG a -+ f >= 0,
     torque rows (non-negative cone); per contact (mu f_n - c a s, t1.f, t2.f) in the
     second-order cone (exact), or the four pyramid planes as non-negative rows.
+
+    The constraint matrix keeps one sparsity pattern (every entry any frame can fill, zeros
+    stored), so one Clarabel solver is built on the first frame and later frames only update
+    its data: no new KKT structure, symbolic factorisation or allocation per frame.
     """
 
     def __init__(self, N: int, mu: np.ndarray, f_max: float, nq: int = 0,
@@ -143,6 +147,70 @@ class GraspForces:
         self.scale = float(force_scale)
         self.fmax = float(f_max) / self.scale
         self.n = 3 * N + 13
+        # the pattern: the matrix assembled from all-ones data (every entry that can be
+        # non-zero), in the column-major order of a CSC matrix
+        one = np.ones((N, 3))
+        mask, _ = self._assemble(np.ones((6, 3 * N)), np.zeros(6), one, one, one,
+                                 np.ones(N), np.ones((nq, 3 * N)), np.ones(nq), np.ones(nq))
+        cols, rows = np.nonzero(mask.T != 0)
+        self._rows, self._cols = rows, cols
+        self._indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=self.n))])
+        self._solver = None
+
+    def _assemble(self, G, w, normals, t1, t2, a, Ah, hi, lo):
+        """Dense A and b of the standard form (rows: zero cone, non-negative, cones)."""
+        N, nq = self.N, self.nq
+        nv = self.n
+        S, E, Tt = 3 * N, 3 * N + 1, 3 * N + 7  # columns of s, e, t
+        soc = self.cone == "exact"
+        m = 6 + 12 + 7 * N + 2 * nq + (3 if soc else 4) * N
+        A = np.zeros((m, nv))
+        b = np.zeros(m)
+        # zero cone: G f + e = w
+        A[:6, :3 * N] = G
+        A[:6, E:E + 6] = np.eye(6)
+        b[:6] = w
+        # non-negative rows, as A x <= b: t -+ e >= 0
+        A[6:12, E:E + 6], A[6:12, Tt:Tt + 6] = np.eye(6), -np.eye(6)
+        A[12:18, E:E + 6], A[12:18, Tt:Tt + 6] = -np.eye(6), -np.eye(6)
+        r0 = 18
+        for i in range(N):
+            A[r0 + i, 3 * i:3 * i + 3] = normals[i]
+            A[r0 + i, S] = a[i]
+            b[r0 + i] = self.fmax
+            r = r0 + N + 6 * i
+            A[r:r + 3, 3 * i:3 * i + 3] = np.eye(3)
+            A[r + 3:r + 6, 3 * i:3 * i + 3] = -np.eye(3)
+            b[r:r + 6] = BIG * a[i]
+        r0 += 7 * N
+        if nq:
+            A[r0:r0 + nq, :3 * N], A[r0:r0 + nq, S] = Ah, 1.0
+            A[r0 + nq:r0 + 2 * nq, :3 * N], A[r0 + nq:r0 + 2 * nq, S] = -Ah, 1.0
+            b[r0:r0 + nq], b[r0 + nq:r0 + 2 * nq] = hi, -lo
+            r0 += 2 * nq
+        if not soc:
+            for i in range(N):
+                mp = self.mu[i] / np.sqrt(2.0)
+                c = np.sqrt(1.0 + mp**2)
+                for k, tk in enumerate((t1[i], -t1[i], t2[i], -t2[i])):
+                    A[r0 + 4 * i + k, 3 * i:3 * i + 3] = tk - mp * normals[i]
+                    A[r0 + 4 * i + k, S] = c * a[i]
+        else:
+            for i in range(N):
+                A[r0 + 3 * i, 3 * i:3 * i + 3] = -self.mu[i] * normals[i]
+                A[r0 + 3 * i, S] = np.sqrt(1.0 + self.mu[i]**2) * a[i]
+                A[r0 + 3 * i + 1, 3 * i:3 * i + 3] = -t1[i]
+                A[r0 + 3 * i + 2, 3 * i:3 * i + 3] = -t2[i]
+        return A, b
+
+    def _cones(self):
+        import clarabel
+
+        n_nonneg = 12 + 7 * self.N + 2 * self.nq
+        if self.cone == "pyramid":
+            return [clarabel.ZeroConeT(6), clarabel.NonnegativeConeT(n_nonneg + 4 * self.N)]
+        return ([clarabel.ZeroConeT(6), clarabel.NonnegativeConeT(n_nonneg)]
+                + [clarabel.SecondOrderConeT(3)] * self.N)
 
     def solve(self, G: np.ndarray, wrench: np.ndarray, normals: np.ndarray,
               active: np.ndarray, JT: np.ndarray | None = None,
@@ -152,82 +220,33 @@ class GraspForces:
         import scipy.sparse as sp
 
         N, nq, sc = self.N, self.nq, self.scale
-        nv = self.n
-        S, E, Tt = 3 * N, 3 * N + 1, 3 * N + 7  # columns of s, e, t
+        S, E = 3 * N, 3 * N + 1
         a = active.astype(float)
         t1, t2 = tangent_basis(normals)
-        blocks_A, blocks_b = [], []
-
-        def rows(A, b):
-            blocks_A.append(A)
-            blocks_b.append(b)
-
-        # zero cone: G f + e = w
-        A0 = np.zeros((6, nv))
-        A0[:, :3 * N] = G
-        A0[:, E:E + 6] = np.eye(6)
-        rows(A0, wrench / sc)
-        n_zero = 6
-        # non-negative rows, as A x <= b
-        A1 = np.zeros((12, nv))
-        A1[:6, E:E + 6], A1[:6, Tt:Tt + 6] = np.eye(6), -np.eye(6)
-        A1[6:, E:E + 6], A1[6:, Tt:Tt + 6] = -np.eye(6), -np.eye(6)
-        rows(A1, np.zeros(12))
-        A2 = np.zeros((7 * N, nv))
-        b2 = np.zeros(7 * N)
-        for i in range(N):
-            A2[i, 3 * i:3 * i + 3] = normals[i]
-            A2[i, S] = a[i]
-            b2[i] = self.fmax
-            r = N + 6 * i
-            A2[r:r + 3, 3 * i:3 * i + 3] = np.eye(3)
-            A2[r + 3:r + 6, 3 * i:3 * i + 3] = -np.eye(3)
-            b2[r:r + 6] = BIG * a[i]
-        rows(A2, b2)
-        n_nonneg = 12 + 7 * N
+        Ah = hi = lo = None
         if nq:
             norm = np.linalg.norm(JT, axis=1)
             ok = norm > 1e-12
             k = np.where(ok, 1.0 / np.where(ok, norm, 1.0), 0.0)
             Ah = JT * k[:, None]
-            A3 = np.zeros((2 * nq, nv))
-            A3[:nq, :3 * N], A3[:nq, S] = Ah, 1.0
-            A3[nq:, :3 * N], A3[nq:, S] = -Ah, 1.0
-            b3 = np.concatenate([np.where(ok, tau_max * k / sc, BIG),
-                                 np.where(ok, -tau_min * k / sc, BIG)])
-            rows(A3, b3)
-            n_nonneg += 2 * nq
-        cones = [clarabel.ZeroConeT(n_zero)]
-        if self.cone == "pyramid":
-            A4 = np.zeros((4 * N, nv))
-            for i in range(N):
-                mp = self.mu[i] / np.sqrt(2.0)
-                c = np.sqrt(1.0 + mp**2)
-                for k, tk in enumerate((t1[i], t1[i] * -1.0, t2[i], t2[i] * -1.0)):
-                    A4[4 * i + k, 3 * i:3 * i + 3] = tk - mp * normals[i]
-                    A4[4 * i + k, S] = c * a[i]
-            rows(A4, np.zeros(4 * N))
-            n_nonneg += 4 * N
-            cones.append(clarabel.NonnegativeConeT(n_nonneg))
+            hi = np.where(ok, tau_max * k / sc, BIG)
+            lo = np.where(ok, tau_min * k / sc, -BIG)
+        Ad, b = self._assemble(G, wrench / sc, normals, t1, t2, a, Ah, hi, lo)
+        data = Ad[self._rows, self._cols]
+        if self._solver is None:
+            A = sp.csc_matrix((data, self._rows, self._indptr), shape=Ad.shape)
+            q = np.zeros(self.n)
+            q[S] = -1.0
+            q[3 * N + 7:3 * N + 13] = PENALTY
+            settings = clarabel.DefaultSettings()
+            settings.verbose = False
+            settings.presolve_enable = False  # data updates need the problem as given
+            settings.input_sparse_dropzeros = False
+            self._solver = clarabel.DefaultSolver(sp.csc_matrix((self.n, self.n)), q, A, b,
+                                                  self._cones(), settings)
         else:
-            cones.append(clarabel.NonnegativeConeT(n_nonneg))
-            A5 = np.zeros((3 * N, nv))
-            for i in range(N):
-                A5[3 * i, 3 * i:3 * i + 3] = -self.mu[i] * normals[i]
-                A5[3 * i, S] = np.sqrt(1.0 + self.mu[i]**2) * a[i]
-                A5[3 * i + 1, 3 * i:3 * i + 3] = -t1[i]
-                A5[3 * i + 2, 3 * i:3 * i + 3] = -t2[i]
-            rows(A5, np.zeros(3 * N))
-            cones += [clarabel.SecondOrderConeT(3)] * N
-        A = sp.csc_matrix(np.vstack(blocks_A))
-        b = np.concatenate(blocks_b)
-        q = np.zeros(nv)
-        q[S] = -1.0
-        q[Tt:Tt + 6] = PENALTY
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        solver = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, A, b, cones, settings)
-        sol = solver.solve()
+            self._solver.update(A=data, b=b)
+        sol = self._solver.solve()
         status = str(sol.status)
         if status not in ("Solved", "AlmostSolved"):
             return ForceSolution(np.zeros((N, 3)), -np.inf, status.lower(), np.full(6, np.inf))

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stages.geometry.so3 import cross
+
 #: wrench sets thinner than this (relative singular value) are degenerate
 RANK_TOL = 1e-9
 
@@ -36,9 +38,9 @@ RANK_TOL = 1e-9
 def tangent_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors orthogonal to each unit normal (..., 3)."""
     a = np.where(np.abs(n[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
-    t1 = np.cross(n, a)
+    t1 = cross(n, a)
     t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
-    return t1, np.cross(n, t1)
+    return t1, cross(n, t1)
 
 
 def pyramid_edges(normals: np.ndarray, mu: np.ndarray, m: int, scale: float = 1.0
@@ -97,11 +99,17 @@ def hull_quality(points: np.ndarray) -> HullQuality:
     sv = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
     if sv[-1] <= RANK_TOL * max(sv[0], 1e-300):
         return _degenerate()
-    try:
-        # joggled input (QJ): about twice as fast as Qhull's exact merging in six dimensions,
-        # the facet offsets moved by ~1e-11 relative
-        hull = ConvexHull(P, qhull_options="QJ")
-    except (QhullError, ValueError):
+    hull = None
+    # Without merging (Q0) first, then joggled (QJ): in six dimensions Q0 is ~1.4x faster
+    # than QJ and ~3x faster than Qhull's default merging; where Q0 meets a precision error
+    # (it raises one rather than merge) the joggle retries, its offsets ~1e-11 relative off.
+    for options in ("Q0", "QJ"):
+        try:
+            hull = ConvexHull(P, qhull_options=options)
+            break
+        except (QhullError, ValueError):
+            continue
+    if hull is None:
         return _degenerate()
     # facets: normal . x + offset <= 0 inside, unit normals; the origin's distance to each
     dist = -hull.equations[:, -1]
