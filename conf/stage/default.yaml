@@ -60,6 +60,9 @@ synthesis:
   # a finger grows a joint while its tracking (m) or controllability ratio exceeds these
   track_tol: 0.002
   ratio_tol: 0.05
+  # a design still short of these at the joint cap: "continue" hands it to the whole-hand
+  # stage (which re-fits the motion to it and judges the plan on its own bars), "fail" stops
+  on_short: continue
   # morphology: shortest segment (m), fingertip and link radii (m), joint range (+-deg),
   # torque limit (N m), density (kg/m^3)
   l_min: 0.01
@@ -106,6 +109,9 @@ whole_hand:
     gtol: 1.0e-12
     max_step: 2.0
     curvature_floor: 1.0e-4
+    # stop once the cost falls by less than stall_tol (relative) over stall_window steps
+    stall_window: 10
+    stall_tol: 1.0e-3
 grasp_quality:
   # friction-pyramid edges per contact for the wrench spaces
   edges: 8

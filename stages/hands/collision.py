@@ -92,13 +92,18 @@ def object_geometry(shape: Any) -> Any:
     return convex_hull(verts)
 
 
+_REQUEST: list = []  # one signed-distance request, reused by every query
+
+
 def query(g1: Any, T1: Any, g2: Any, T2: Any) -> Contact:
     import coal
 
-    req = coal.DistanceRequest()
-    req.enable_signed_distance = True
+    if not _REQUEST:
+        req = coal.DistanceRequest()
+        req.enable_signed_distance = True
+        _REQUEST.append(req)
     res = coal.DistanceResult()
-    d = coal.distance(g1, T1, g2, T2, req, res)
+    d = coal.distance(g1, T1, g2, T2, _REQUEST[0], res)
     n = np.asarray(res.normal, dtype=float)
     nn = np.linalg.norm(n)
     return Contact(-float(d), np.asarray(res.getNearestPoint1(), dtype=float).copy(),

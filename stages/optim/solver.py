@@ -1,8 +1,8 @@
 """Levenberg-Marquardt on sparse normal equations, with box bounds.
 
 Each iteration solves (J^T J + lambda D) dx = -J^T r with D the diagonal of J^T J (Marquardt
-scaling, so the damping is invariant to the units of each variable) by sparse LU; the
-block-banded structure in time keeps the fill-in small. Bounds are honoured by projection:
+scaling, so the damping is invariant to the units of each variable) by sparse LU (COLAMD, or
+a reverse Cuthill-McKee order for problems banded in time, where it finds less fill-in). Bounds are honoured by projection:
 variables at a bound whose gradient pushes outward are held for the iteration, the step is
 clipped to the box, and a step is accepted only if the cost falls (Nielsen's damping update).
 
@@ -20,6 +20,7 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 
 @dataclass
@@ -40,8 +41,21 @@ def levenberg_marquardt(evaluate: Evaluate, x0: np.ndarray, lower: np.ndarray | 
                         ftol: float = 1e-9, gtol: float = 1e-10, lam0: float = 1e-3,
                         callback: Callable[[int, float, dict, float, float], None] | None = None,
                         x_scale: np.ndarray | None = None, max_step: float = 0.5,
-                        curvature_floor: float = 1e-4) -> SolveResult:
-    """Minimise ||r(x)||^2. ``evaluate(x, jac)`` returns (r, J, per-term costs)."""
+                        curvature_floor: float = 1e-4, ordering: str = "colamd",
+                        stall_window: int = 0, stall_tol: float = 0.0) -> SolveResult:
+    """Minimise ||r(x)||^2. ``evaluate(x, jac)`` returns (r, J, per-term costs).
+
+    ``ordering`` is the elimination order of the sparse factorisation: "colamd" (SuperLU's
+    column ordering, for normal equations with variables shared by every frame) or "band"
+    (reverse Cuthill-McKee, once per iteration for all its damping trials: for variables
+    that are blocks over time, whose normal equations are banded; half the factorisation
+    time of COLAMD on the whole-hand problem).
+
+    With ``stall_window`` > 0 the solve also stops (status "stalled") once the cost has
+    fallen by less than ``stall_tol`` (relative) over the last ``stall_window`` accepted
+    steps: the tail of a long solve whose steps each still pass ``ftol``."""
+    if ordering not in ("colamd", "band"):
+        raise ValueError(f"ordering: allowed colamd, band (got {ordering!r})")
     n = len(x0)
     lo = np.full(n, -np.inf) if lower is None else lower
     hi = np.full(n, np.inf) if upper is None else upper
@@ -66,15 +80,26 @@ def levenberg_marquardt(evaluate: Evaluate, x0: np.ndarray, lower: np.ndarray | 
         d = np.maximum(d, 1e-12 * max(d.max(initial=0.0), 1e-300))
         idx = np.flatnonzero(free)
         Hf = H[idx][:, idx]
+        if ordering == "band":
+            perm = reverse_cuthill_mckee(Hf.tocsr(), symmetric_mode=True)
+            Hp = Hf[perm][:, perm].tocsc()
+        else:
+            perm = np.arange(len(idx))
+            Hp = Hf
+        dp = d[idx][perm]
+        gp = g[idx][perm]
         accepted = False
         for _ in range(30):
-            A = Hf + sp.diags(lam * d[idx], format="csc")
+            A = Hp + sp.diags(lam * dp, format="csc")
+            step_f = np.empty(len(idx))
             try:
                 # symmetric positive definite: no pivoting away from the diagonal
-                step_f = spla.splu(A, permc_spec="COLAMD", diag_pivot_thresh=0.0,
-                                   options={"SymmetricMode": True}).solve(-g[idx])
+                step_f[perm] = spla.splu(A, permc_spec=("NATURAL" if ordering == "band"
+                                                         else "COLAMD"),
+                                         diag_pivot_thresh=0.0,
+                                         options={"SymmetricMode": True}).solve(-gp)
             except RuntimeError:
-                step_f = np.full(len(idx), np.nan)
+                step_f[:] = np.nan
             if not np.all(np.isfinite(step_f)):
                 lam *= nu
                 nu *= 2
@@ -112,4 +137,9 @@ def levenberg_marquardt(evaluate: Evaluate, x0: np.ndarray, lower: np.ndarray | 
         if rel < ftol:
             status, converged = "ftol", True
             break
+        if stall_window and len(history) > stall_window:
+            past = history[-1 - stall_window]
+            if past - f < stall_tol * past:
+                status, converged = "stalled", True
+                break
     return SolveResult(x, f, it, converged, status, history)

@@ -18,6 +18,7 @@ import numpy as np
 from stages.geometry import so3
 from stages.geometry.penalty import sqrt_g
 from stages.hands import collision as col
+from stages.hands.kinematics import finger_fk
 from stages.optim.cost import Residual, TripletBuilder
 from stages.whole_hand.problem import WholeHandState, coupling_matrix
 
@@ -32,13 +33,14 @@ class FixedBody:
     centre: np.ndarray | None = None  # else a sphere about centre holds it
     radius: float | None = None
 
-    def far(self, p: np.ndarray, r: float, eps: float) -> bool:
+    def far(self, p: np.ndarray, r: float, eps: float) -> np.ndarray:
+        """Whether a sphere of radius r about each point p (..., 3) is beyond eps of it."""
         if self.plane is not None:
             n, d = self.plane
-            return float(n @ p - d) > r + eps
+            return p @ n - d > r + eps
         if self.radius is not None:
-            return float(np.linalg.norm(p - self.centre)) > self.radius + r + eps
-        return False
+            return np.linalg.norm(p - self.centre, axis=-1) > self.radius + r + eps
+        return np.zeros(p.shape[:-1], dtype=bool)
 
 
 class Collision:
@@ -47,6 +49,7 @@ class Collision:
     def __init__(self, object_geom: Any, object_radius: float) -> None:
         self.object_geom = object_geom
         self.object_radius = float(object_radius)
+        self._static: tuple | None = None
 
     @staticmethod
     def _link_blocks(s: WholeHandState, finger: int, items: list) -> np.ndarray:
@@ -64,58 +67,90 @@ class Collision:
         dtheta *= np.arange(f.joints)[None, :] <= link[:, None]
         return dtheta @ coupling_matrix(f)
 
+    def _bodies(self, m: Any) -> tuple[list, list, np.ndarray, np.ndarray]:
+        """What does not change over the solve: the bodies (one frame's, for their finger,
+        link, geometry and bounding radius), the pairs of bodies on different fingers, and
+        the (body, obstacle) pairs (a link that starts on the palm is not checked against
+        it). Built on the first evaluation."""
+        if self._static is None:
+            chains = [finger_fk(f, np.zeros((1, f.dof))) for f in m.hand.fingers]
+            bodies = col.chain_bodies(m.hand.fingers, chains, 0)
+            fin = np.array([b.finger for b in bodies])
+            ia, ib = np.triu_indices(len(bodies), 1)
+            keep = fin[ia] != fin[ib]
+            obs = [(a, ob) for ob in m.obstacles for a in range(len(bodies))
+                   if not (ob.name == "palm"
+                           and col.starts_on_palm(m.hand.fingers[bodies[a].finger],
+                                                  bodies[a].link))]
+            self._static = (bodies, obs, ia[keep], ib[keep])
+        return self._static
+
+    @staticmethod
+    def _poses(s: WholeHandState, bodies: list) -> tuple[np.ndarray, np.ndarray]:
+        """(T, B, 3, 3) and (T, B, 3): every body's pose at every frame (palm frame)."""
+        fingers = s.model.hand.fingers
+        R = np.empty((s.model.T, len(bodies), 3, 3))
+        P = np.empty((s.model.T, len(bodies), 3))
+        for k, b in enumerate(bodies):
+            st = s.chains[b.finger]
+            if b.link == fingers[b.finger].joints:  # the tip sphere
+                R[:, k] = np.eye(3)
+                P[:, k] = st.tip
+                continue
+            _, R0, p0 = col.capsule_x(fingers[b.finger].link_radius,
+                                      float(fingers[b.finger].lengths[b.link]))
+            Rl = st.R[:, b.link]
+            R[:, k] = Rl @ R0
+            P[:, k] = st.o[:, b.link] + Rl @ p0
+        return R, P
+
     def evaluate(self, s: WholeHandState, jac: bool) -> Residual:
         m = s.model
         fs = s.floating
         Rb, bp = m.base_R, m.base_p
         slices = m.hand.q_slices()
         eye = col.transform(np.eye(3), np.zeros(3))
+        bodies, obs_pairs, ia, ib = self._bodies(m)
+        nb = len(bodies)
+        R, P = self._poses(s, bodies)
+        rad = np.array([b.radius for b in bodies])
+        # broad phase for every frame and pair at once: bounding spheres, planes
+        near_pair = (np.linalg.norm(P[:, ia] - P[:, ib], axis=2)
+                     <= rad[ia] + rad[ib] + m.eps)  # (T, pairs)
+        p_obj = (fs.p - bp) @ Rb  # (T, 3), palm frame
+        near_obj = (np.linalg.norm(P - p_obj[:, None], axis=2)
+                    <= rad + self.object_radius + m.eps)  # (T, B)
+        near_fix = np.zeros((m.T, len(obs_pairs)), dtype=bool)
+        for k, (a, ob) in enumerate(obs_pairs):
+            near_fix[:, k] = ~ob.far(P[:, a], rad[a], m.eps)
+        per_frame = len(ia) + nb + len(obs_pairs)
         # near pairs: (row, coal result, body A, body B or None, frame if B is the object
         # else -1, frame)
         near: list[tuple] = []
-        row0 = 0
-        for t in range(m.T):
-            bodies = col.chain_bodies(m.hand.fingers, s.chains, t)
-            nb = len(bodies)
-            P = np.array([b.p for b in bodies])
-            rad = np.array([b.radius for b in bodies])
-            fin = np.array([b.finger for b in bodies])
-            ia, ib = np.triu_indices(nb, 1)
-            keep = fin[ia] != fin[ib]
-            ia, ib = ia[keep], ib[keep]
-            # broad phase for every pair at once: bounding spheres, planes
-            near_pair = (np.linalg.norm(P[ia] - P[ib], axis=1)
-                         <= rad[ia] + rad[ib] + m.eps)
-            p_obj = Rb.T @ (fs.p[t] - bp)
-            near_obj = np.linalg.norm(P - p_obj, axis=1) <= rad + self.object_radius + m.eps
-            obs_pairs = [(a, ob) for ob in m.obstacles for a in range(nb)
-                         if not (ob.name == "palm"
-                                 and col.starts_on_palm(m.hand.fingers[bodies[a].finger],
-                                                        bodies[a].link))]
-            TA: dict[int, Any] = {}
+        TA: dict[tuple[int, int], Any] = {}
 
-            def tr(a: int) -> Any:
-                if a not in TA:
-                    TA[a] = col.transform(bodies[a].R, bodies[a].p)
-                return TA[a]
+        def tr(t: int, a: int) -> Any:
+            if (t, a) not in TA:
+                TA[(t, a)] = col.transform(R[t, a], P[t, a])
+            return TA[(t, a)]
 
-            for k in np.flatnonzero(near_pair):
-                A, B = bodies[ia[k]], bodies[ib[k]]
-                near.append((row0 + k, col.query(A.geom, tr(ia[k]), B.geom, tr(ib[k])), A, B,
-                             -1, t))
-            base = len(ia)
-            if near_obj.any():
-                T_obj = col.transform(Rb.T @ fs.Rm[t], p_obj)
-                for a in np.flatnonzero(near_obj):
-                    near.append((row0 + base + a, col.query(bodies[a].geom, tr(a),
-                                                            self.object_geom, T_obj),
-                                 bodies[a], None, t, t))
-            base += nb
-            for k, (a, ob) in enumerate(obs_pairs):
-                if not ob.far(bodies[a].p, bodies[a].radius, m.eps):
-                    near.append((row0 + base + k, col.query(bodies[a].geom, tr(a), ob.geom,
-                                                            eye), bodies[a], None, -1, t))
-            row0 += base + len(obs_pairs)
+        for t, k in zip(*np.nonzero(near_pair)):
+            A, B = bodies[ia[k]], bodies[ib[k]]
+            near.append((t * per_frame + k, col.query(A.geom, tr(t, ia[k]), B.geom,
+                                                      tr(t, ib[k])), A, B, -1, t))
+        T_obj: dict[int, Any] = {}
+        for t, a in zip(*np.nonzero(near_obj)):
+            if t not in T_obj:
+                T_obj[t] = col.transform(Rb.T @ fs.Rm[t], p_obj[t])
+            near.append((t * per_frame + len(ia) + a,
+                         col.query(bodies[a].geom, tr(t, a), self.object_geom, T_obj[t]),
+                         bodies[a], None, t, t))
+        for t, k in zip(*np.nonzero(near_fix)):
+            a, ob = obs_pairs[k]
+            near.append((t * per_frame + len(ia) + nb + k,
+                         col.query(bodies[a].geom, tr(t, a), ob.geom, eye), bodies[a], None,
+                         -1, t))
+        row0 = m.T * per_frame
         res = np.zeros(row0)
         tb = TripletBuilder()
         if not near:

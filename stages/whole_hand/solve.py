@@ -141,7 +141,10 @@ def solve(model: WholeHandModel, x0: np.ndarray, params: Mapping[str, Any],
                                ftol=float(solver["ftol"]), gtol=float(solver["gtol"]),
                                callback=cb, x_scale=variable_scale(model),
                                max_step=float(solver["max_step"]),
-                               curvature_floor=float(solver["curvature_floor"]))
+                               curvature_floor=float(solver["curvature_floor"]),
+                               ordering="band",
+                               stall_window=int(solver.get("stall_window", 0)),
+                               stall_tol=float(solver.get("stall_tol", 0.0)))
 
 
 def tip_axes(model: WholeHandModel, x: np.ndarray) -> np.ndarray:
