@@ -128,10 +128,9 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
     closest, normal, sd = model.shape.project(v["r"])
     # A point on an edge or rim has a cone of normals, and the exact edge point takes one
     # face's by tie-break (up to 90 degrees from the one the optimiser used, and from the
-    # fingertip's). Where the surface point's normal is not the optimised point's, the point
-    # goes a nanometre outside along the latter, which keeps it; elsewhere it is exact.
-    at_edge = np.einsum("...a,...a->...", model.shape.project(closest)[1], normal) < 1 - 1e-9
-    closest = closest + np.where(at_edge[..., None], SNAP_OFFSET * normal, 0.0)
+    # fingertip's). A nanometre outside along the optimised point's own normal keeps that
+    # normal; on a smooth face it changes nothing but the nanometre.
+    closest = closest + SNAP_OFFSET * normal
     # a table contact can only be used where its point is on the table
     s0 = FloatingState(model, x)
     on_table = ~model.is_env[None, :] | (np.abs(s0.w[..., 2] - model.table_height)
