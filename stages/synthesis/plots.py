@@ -37,6 +37,8 @@ def keyframe_figure(out: Path, hand: Any, q: np.ndarray, P: Any, shape: Any, tit
         ax.set_box_aspect((1, 1, 1))
         ax.tick_params(labelsize=5)
     fig.suptitle(f"{title}: designed hand at the keyframes (x: active contact)")
-    fig.tight_layout()
+    # fixed margins: tight_layout over 3-D axes costs half a second and gains nothing here
+    fig.subplots_adjust(left=0.02, right=0.98, bottom=0.03, top=0.88, wspace=0.15,
+                        hspace=0.25)
     fig.savefig(out, dpi=80)
     plt.close(fig)
