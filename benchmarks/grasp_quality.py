@@ -71,15 +71,32 @@ def per_frame(frames: int) -> None:
     ours = GraspForces(4, mu, 10.0, 12, "exact")
     P0, n0, w0 = data[0]
     dpp.solve(balance_matrix(P0, c), w0, n0, act, A, -tau, tau)  # compile once
+    # Each variant runs frame after frame, as the stage runs it, in blocks of ten frames that
+    # alternate between ours and the rebuilt cvxpy analysis: both then see the same spells
+    # of a shared machine's noise, and their ratio holds even when the absolute times drift.
+    t_whole_rebuild = []
+    block = 10
+    for b in range(0, frames, block):
+        for k in range(b, min(b + block, frames)):
+            P, n, w = data[k]
+            t0 = time.perf_counter()
+            an.quality(P, n, c, act, exact=False)
+            an.optimal(k, P, n, c, act, w, -tau, tau)
+            t_core.append(time.perf_counter() - t0)
+        for k in range(b, min(b + block, frames), 2):  # every other frame: it is slow
+            P, n, w = data[k]
+            t0 = time.perf_counter()
+            GraspForcesModel(4, mu, 10.0, 12, "exact").solve(balance_matrix(P, c), w, n, act,
+                                                             A, -tau, tau)
+            t1 = time.perf_counter()
+            an.quality(P, n, c, act, exact=False)
+            t_rebuild.append(t1 - t0)
+            t_whole_rebuild.append(time.perf_counter() - t0)
     for k, (P, n, w) in enumerate(data):
         t0 = time.perf_counter()
-        an.quality(P, n, c, act, exact=False)
-        an.optimal(k, P, n, c, act, w, -tau, tau)
-        t1 = time.perf_counter()
         an.quality(P, n, c, act, exact=True)
-        t2 = time.perf_counter()
-        t_core.append(t1 - t0)
-        t_full.append(t1 - t0 + t2 - t1)
+        an.optimal(k, P, n, c, act, w, -tau, tau)
+        t_full.append(time.perf_counter() - t0)
     for P, n, w in data:
         G = balance_matrix(P, c)
         t0 = time.perf_counter()
@@ -88,15 +105,6 @@ def per_frame(frames: int) -> None:
         dpp.solve(G, w, n, act, A, -tau, tau)
         t_ours.append(t1 - t0)
         t_dpp.append(time.perf_counter() - t1)
-    t_whole_rebuild = []
-    for P, n, w in data[: max(10, frames // 10)]:
-        t0 = time.perf_counter()
-        GraspForcesModel(4, mu, 10.0, 12, "exact").solve(balance_matrix(P, c), w, n, act, A,
-                                                         -tau, tau)
-        t1 = time.perf_counter()
-        an.quality(P, n, c, act, exact=False)
-        t_rebuild.append(t1 - t0)
-        t_whole_rebuild.append(time.perf_counter() - t0)
     core, full, reb, dp, our, whole_reb = (
         1e3 * np.median(x) for x in (t_core, t_full, t_rebuild, t_dpp, t_ours,
                                      t_whole_rebuild))
