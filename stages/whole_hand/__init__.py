@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import shutil
 import time
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -42,6 +43,27 @@ def load_hand(entry: Any) -> tuple[Hand, np.ndarray, np.ndarray]:
                                                                              float)
 
 
+def finish(model: WholeHandModel, fm: Any, x_solved: np.ndarray, goals: dict) -> tuple:
+    """The forces of every frame re-solved exactly, in the object's friction cones and the
+    fingertips' alike; then the plan's checks: (post-processing, x, floating checks, state,
+    hand checks, largest penetration)."""
+    xf1, q, u = model.split(x_solved)
+    post = postprocess(fm, xf1, force_bound(fm), torque_bound(fm), fallback=False,
+                       second_axes=tip_axes(model, x_solved))
+    x = model.join(post.x, q, u)
+    valid = check(fm, post.x, goals["goal_pos"][-1], goals["goal_quat"][-1])
+    s = WholeHandState(model, x)
+    return post, x, valid, s, hand_checks(s), max_penetration(s)
+
+
+def _holds(valid: dict, hc: dict, pen: float) -> bool:
+    """Whether the plan meets every bar of DESIGN 6.3."""
+    return bool(valid["valid"] and hc["tip_contact_distance_max"] <= TIP_TOL
+                and pen <= PENETRATION_TOL and hc["joint_limit_violation"] <= LIMIT_TOL
+                and hc["torque_ratio_max"] <= 1.0
+                and hc["finger_friction_ratio_max"] <= 1.0 + CONE_SLACK)
+
+
 def run(ctx: Any) -> dict[str, Any]:
     t0 = time.perf_counter()
     task = OmegaConf.to_container(ctx.cfg.task, resolve=True)
@@ -67,16 +89,16 @@ def run(ctx: Any) -> dict[str, Any]:
     x0 = model.join(xf, q0, u0)
     its = max(1, int(round(float(params["iterations"]) * float(budget["iteration_scale"]))))
     res = solve(model, x0, params, its, progress=None)
-    xf1, q, u = model.split(res.x)
-    # forces re-solved exactly, in the object's friction cones and the fingertips' alike
-    post = postprocess(fm, xf1, force_bound(fm), torque_bound(fm), fallback=False,
-                       second_axes=tip_axes(model, res.x))
-    x = model.join(post.x, q, u)
-    valid = check(fm, post.x, goals["goal_pos"][-1], goals["goal_quat"][-1])
-    s = WholeHandState(model, x)
+    post, x, valid, s, hc, pen = finish(model, fm, res.x, goals)
+    if not _holds(valid, hc, pen) and res.status == "stalled" and res.iterations < its:
+        # stalled short of a valid plan: the rest of the budget, without the stall rule
+        more = solve(model, res.x, {**params, "solver": {**params["solver"], "stall_window": 0}},
+                     its - res.iterations, progress=None)
+        res = replace(more, iterations=res.iterations + more.iterations,
+                      history=res.history + more.history[1:])
+        post, x, valid, s, hc, pen = finish(model, fm, res.x, goals)
     fs = s.floating
-    hc = hand_checks(s)
-    pen = max_penetration(s)
+    _, q, u = model.split(x)
     tips = np.stack([ck.p for ck in s.contacts], axis=1)
     tau = hc.pop("joint_torque")
     ctx.save_arrays(
@@ -115,10 +137,7 @@ def run(ctx: Any) -> dict[str, Any]:
         "penetration_max": pen, **hc, **valid,
         "seconds": time.perf_counter() - t0,
     }
-    ok = (valid["valid"] and hc["tip_contact_distance_max"] <= TIP_TOL
-          and pen <= PENETRATION_TOL and hc["joint_limit_violation"] <= LIMIT_TOL
-          and hc["torque_ratio_max"] <= 1.0
-          and hc["finger_friction_ratio_max"] <= 1.0 + CONE_SLACK)
+    ok = _holds(valid, hc, pen)
     metrics["valid"] = bool(ok)
     metrics["converged"] = bool(res.converged)
     if not ok:
