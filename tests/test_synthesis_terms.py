@@ -99,16 +99,3 @@ def test_collision_term_jacobian_and_sign():
     # pairs are smooth (the nearest features do not switch within the step)
     err = check_jacobian(fun, x, h=1e-7, scale=np.ones_like(x))
     assert err <= 1e-4, err
-
-
-def test_forked_multistart_returns_every_result_in_order():
-    """A plain run maps a round's starts over forked processes: results in argument order,
-    as the sequential map gives them."""
-    from stages.synthesis import _forked
-
-    run = _forked()
-    if run is None:
-        pytest.skip("one core, or no fork: the starts run in turn")
-    args = [(2, 5), (3, 4), (7, 2), (5, 3)]
-    assert run(pow, args) == [pow(*a) for a in args]
-    assert run(pow, args[:1]) == [32]

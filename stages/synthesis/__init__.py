@@ -26,16 +26,14 @@ from stages.tasks.model import ObjectModel, base_pose
 
 
 def _mapper():
-    """How the multi-start of a round runs. On the Dask client of this process when there is
-    one (a script that drives the pipeline under a ``distributed.Client``). Inside a Dask
-    worker (a sweep job, the regression) in turn: the cluster is already busy with the jobs,
-    and starts that shared the worker's process would only contend for its GIL. Otherwise
-    (a plain run) on forked processes, one per core: the same solves with the same seeds,
-    so the same designs, in about half the time on two cores."""
+    """Run the multi-start on the Dask client of this process when there is one (a script
+    that drives the pipeline under a ``distributed.Client``). Inside a Dask worker (a sweep
+    job, the regression) the starts run in turn: the cluster is already busy with the jobs,
+    and starts that shared the worker's process would only contend for its GIL."""
     try:
         from distributed import get_client, get_worker
     except ImportError:
-        return _forked()
+        return None
     try:
         get_worker()
         return None
@@ -44,31 +42,10 @@ def _mapper():
     try:
         client = get_client()
     except ValueError:
-        return _forked()
-
-    def run(fn, args):
-        return client.gather([client.submit(fn, *a, pure=False) for a in args])
-
-    return run
-
-
-def _forked():
-    import multiprocessing as mp
-    import os
-
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    if (cores or 1) < 2 or "fork" not in mp.get_all_start_methods():
         return None
 
     def run(fn, args):
-        from concurrent.futures import ProcessPoolExecutor
-
-        args = list(args)
-        if len(args) < 2:
-            return [fn(*a) for a in args]
-        with ProcessPoolExecutor(max_workers=min(cores, len(args)),
-                                 mp_context=mp.get_context("fork")) as pool:
-            return list(pool.map(fn, *zip(*args)))
+        return client.gather([client.submit(fn, *a, pure=False) for a in args])
 
     return run
 
