@@ -1,8 +1,12 @@
-"""The command line shared by the per-task benchmarks: tasks=a,b profile=NAME overrides..."""
+"""What the per-task benchmarks share: the command line (tasks=a,b profile=NAME overrides...)
+and a quiet in-process pipeline run."""
 from __future__ import annotations
 
+import contextlib
+import io
 import sys
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -19,3 +23,14 @@ def tasks_profile_overrides(argv: list[str]) -> tuple[list[str], str, list[str]]
         else:
             extra.append(a)
     return tasks, profile, extra
+
+
+def run_quiet(overrides: list[str]) -> tuple[Any, Any]:
+    """Compose the config from ``overrides`` and run the pipeline in this process, its
+    per-stage lines swallowed; returns (config, run result)."""
+    from pipeline.app import compose_config
+    from pipeline.runner import prepare, run_pipeline
+
+    cfg = compose_config(overrides)
+    with contextlib.redirect_stdout(io.StringIO()):
+        return cfg, run_pipeline(cfg, prepare(cfg))

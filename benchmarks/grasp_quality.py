@@ -16,8 +16,6 @@
 """
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import sys
 import tempfile
@@ -28,9 +26,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from _args import run_quiet  # noqa: E402
 from stages.grasp_quality.analysis import FrameAnalysis, HandFrames, balance_matrix  # noqa: E402
 from stages.grasp_quality.forces import GraspForces, GraspForcesModel  # noqa: E402
-from stages.grasp_quality.wrench import tangent_basis  # noqa: E402
+from stages.geometry.so3 import tangent_basis  # noqa: E402
 
 PARAMS = {"edges": 8, "exact_tol": 1e-3, "linf_hull": False, "cone": "exact",
           "max_normal_force": 10.0}
@@ -123,14 +122,9 @@ def per_frame(frames: int) -> None:
 
 
 def egg_frame():
-    from pipeline.app import compose_config
-    from pipeline.runner import prepare, run_pipeline
-
     out = tempfile.mkdtemp(prefix="bench-grasp-")
-    cfg = compose_config(["task=egg_rotate", "hand=karlsruhe", "profile=ci",
-                          f"paths.outputs={out}", "until=whole_hand", "progress=false"])
-    with contextlib.redirect_stdout(io.StringIO()):
-        res = run_pipeline(cfg, prepare(cfg))
+    _, res = run_quiet(["task=egg_rotate", "hand=karlsruhe", "profile=ci",
+                        f"paths.outputs={out}", "until=whole_hand", "progress=false"])
     rec = res.records["whole_hand"]
     if rec.state not in ("computed", "cached"):
         raise SystemExit(f"egg_rotate on the Karlsruhe hand: {rec.reason}")
@@ -207,7 +201,8 @@ def egg_comparison() -> None:
         rows.append((f"ours, {cone} ({'LP' if cone == 'pyramid' else 'SOCP'}, Clarabel)",
                      sol.margin, time.perf_counter() - t0, "-"))
     # 002: k = k_p + N lambda, constraint distances d_i = (H k - p)_i / |H_i|, the pyramid
-    t1, t2 = tangent_basis(n)
+    tb = tangent_basis(n)
+    t1, t2 = tb[..., 0, :], tb[..., 1, :]
     H, p = [], []
     for i in range(N):
         sl = slice(3 * i, 3 * i + 3)

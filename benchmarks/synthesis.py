@@ -15,9 +15,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from pipeline.app import compose_config  # noqa: E402
-from _args import tasks_profile_overrides  # noqa: E402
-from pipeline.runner import prepare, run_pipeline  # noqa: E402
+from _args import run_quiet, tasks_profile_overrides  # noqa: E402
 
 
 def main(argv: list[str]) -> None:
@@ -26,13 +24,8 @@ def main(argv: list[str]) -> None:
     print(f"{'task':<28} {'seconds':>8} {'joints':<16} {'track mm':>9} {'pen mm':>8} "
           f"{'ctrl':>6}  valid")
     for t in tasks:
-        cfg = compose_config([f"task={t}", f"profile={profile}", "until=synthesis",
-                              f"paths.outputs={out}", "progress=false", *extra])
-        import contextlib
-        import io
-
-        with contextlib.redirect_stdout(io.StringIO()):
-            res = run_pipeline(cfg, prepare(cfg))
+        _, res = run_quiet([f"task={t}", f"profile={profile}", "until=synthesis",
+                            f"paths.outputs={out}", "progress=false", *extra])
         rec = res.records.get("synthesis")
         m = rec.metrics if rec is not None else {}
         joints = [m.get(f"joints_finger{i}") for i in range(int(m.get("fingers", 0)))]

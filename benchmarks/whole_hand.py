@@ -9,8 +9,6 @@ its limit, slip on the object and the fingertip, and whether the plan is valid.
 """
 from __future__ import annotations
 
-import contextlib
-import io
 import sys
 import tempfile
 import time
@@ -18,9 +16,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from pipeline.app import compose_config  # noqa: E402
-from _args import tasks_profile_overrides  # noqa: E402
-from pipeline.runner import prepare, run_pipeline  # noqa: E402
+from _args import run_quiet, tasks_profile_overrides  # noqa: E402
 
 
 def main(argv: list[str]) -> None:
@@ -29,10 +25,8 @@ def main(argv: list[str]) -> None:
     print(f"{'task':<28} {'hand s':>7} {'whole s':>8} {'tip mm':>7} {'pen mm':>7} "
           f"{'torque':>7} {'slip obj mm':>11} {'slip tip mm':>11}  valid")
     for t in tasks:
-        cfg = compose_config([f"task={t}", f"profile={profile}", f"paths.outputs={out}",
+        cfg, res = run_quiet([f"task={t}", f"profile={profile}", f"paths.outputs={out}",
                               "progress=false", *extra])
-        with contextlib.redirect_stdout(io.StringIO()):
-            res = run_pipeline(cfg, prepare(cfg))
         provider = res.records.get(str(cfg.hand.stage))
         rec = res.records.get("whole_hand")
         m = rec.metrics if rec is not None and rec.state in ("computed", "cached") else {}

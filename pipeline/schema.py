@@ -6,7 +6,8 @@ and enforced by :mod:`pipeline.validate`, so that the rule and the field stay si
 
 Metadata keys: ``gt``/``ge`` (numbers), ``length`` (lists), ``min_items``, ``choices``,
 ``unit_quat``, ``nonzero`` (vector), ``numbers`` (a list of numbers), ``file`` (must exist),
-``items`` (checks applied to each element of a list). Every float anywhere in the config must be finite.
+``items`` (checks applied to each element of a list). Every float anywhere in the config
+must be finite.
 """
 from __future__ import annotations
 

@@ -216,7 +216,8 @@ def test_analytic_mass_properties():
     (Capsule(0.01, 0.03), [0.01, 0.01, 0.04]),
     (Egg(0.025, 0.04), [0.025, 0.025, 0.046]),
     (Cylinder(0.02, 0.03), [0.02, 0.02, 0.03]),
-    (Ellipsoid(np.array([0.03, 0.02, 0.01])), [0.03, 0.02, 0.01])], ids=lambda s: getattr(s, "kind", ""))
+    (Ellipsoid(np.array([0.03, 0.02, 0.01])), [0.03, 0.02, 0.01])],
+    ids=lambda s: getattr(s, "kind", ""))
 def test_mass_properties_against_monte_carlo(shape, box):
     """Volume and inertia about the centre of mass from uniform samples of the solid."""
     n = 400_000

@@ -107,15 +107,6 @@ class FrameForces:
         return f, slack, str(self.problem.status)
 
 
-def tangent_basis(axis: np.ndarray) -> np.ndarray:
-    """Two unit vectors orthogonal to each axis (..., 2, 3)."""
-    a = np.where(np.abs(axis[..., :1]) < 0.9, np.array([1.0, 0, 0]), np.array([0, 1.0, 0]))
-    u = np.cross(axis, a)
-    u /= np.linalg.norm(u, axis=-1, keepdims=True)
-    v = np.cross(axis, u)
-    return np.stack([u, v], axis=-2)
-
-
 def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torque: float,
                 c_keep: float = 0.05, fallback: bool = True,
                 second_axes: np.ndarray | None = None) -> PostResult:
@@ -144,12 +135,12 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
     force, torque = required_wrench(model, state)
     axis = np.where(model.is_env[None, :, None], np.array([0.0, 0.0, 1.0]),
                     -np.einsum("tab,tjb->tja", state.Rm, state.n_b))
-    tangent = tangent_basis(axis)
+    tangent = so3.tangent_basis(axis)
     arms = so3.skew(state.Rr)
     fscale = model.force_scale
     prog = FrameForces(model.N, model.mu, fscale, model.shape.bounding_radius(),
                        second_cone=second_axes is not None)
-    tangent2 = tangent_basis(second_axes) if second_axes is not None else None
+    tangent2 = so3.tangent_basis(second_axes) if second_axes is not None else None
     f_new = np.zeros_like(f_opt)
     res_f = np.zeros(model.T)
     res_t = np.zeros(model.T)

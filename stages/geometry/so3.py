@@ -195,6 +195,15 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                      a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
 
 
+def tangent_basis(n: np.ndarray) -> np.ndarray:
+    """(..., 2, 3): two unit vectors orthogonal to each unit vector n (..., 3), and to each
+    other (t2 = n x t1); the friction-cone tangents of a contact normal."""
+    a = np.where(np.abs(n[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+    t1 = cross(n, a)
+    t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
+    return np.stack([t1, cross(n, t1)], axis=-2)
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     v = np.asarray(v, dtype=float)
     m = np.zeros(v.shape[:-1] + (3, 3))

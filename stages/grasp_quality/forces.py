@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stages.grasp_quality.wrench import tangent_basis
+from stages.geometry.so3 import tangent_basis
 
 BIG = 1e4  # bound on an inactive contact's force (N): 0 when its activity is 0
 #: weight of the L1 penalty on the balance residual: exact (the residual is 0) wherever the
@@ -101,7 +101,8 @@ class GraspForcesModel:
         sc = self.scale
         self.G.value = G
         self.w.value = wrench / sc
-        t1, t2 = tangent_basis(normals)
+        tb = tangent_basis(normals)
+        t1, t2 = tb[..., 0, :], tb[..., 1, :]
         for i in range(self.N):
             self.n[i].value = normals[i]
             self.t[i].value = np.stack([t1[i], t2[i]])
@@ -222,7 +223,8 @@ class GraspForces:
         N, nq, sc = self.N, self.nq, self.scale
         S, E = 3 * N, 3 * N + 1
         a = active.astype(float)
-        t1, t2 = tangent_basis(normals)
+        tb = tangent_basis(normals)
+        t1, t2 = tb[..., 0, :], tb[..., 1, :]
         Ah = hi = lo = None
         if nq:
             norm = np.linalg.norm(JT, axis=1)

@@ -29,18 +29,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stages.geometry.so3 import cross
+from stages.geometry.so3 import tangent_basis
 
 #: wrench sets thinner than this (relative singular value) are degenerate
 RANK_TOL = 1e-9
-
-
-def tangent_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors orthogonal to each unit normal (..., 3)."""
-    a = np.where(np.abs(n[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
-    t1 = cross(n, a)
-    t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
-    return t1, cross(n, t1)
 
 
 def pyramid_edges(normals: np.ndarray, mu: np.ndarray, m: int, scale: float = 1.0
@@ -48,7 +40,8 @@ def pyramid_edges(normals: np.ndarray, mu: np.ndarray, m: int, scale: float = 1.
     """(N, m, 3) edges of unit normal force; ``scale`` stretches the tangential part (the
     circumscribed pyramid: 1/cos(pi/m))."""
     n = np.asarray(normals, dtype=float)
-    t1, t2 = tangent_basis(n)
+    tb = tangent_basis(n)
+    t1, t2 = tb[..., 0, :], tb[..., 1, :]
     th = 2 * np.pi * np.arange(m) / m
     tang = np.cos(th)[None, :, None] * t1[:, None, :] + np.sin(th)[None, :, None] * t2[:, None, :]
     return n[:, None, :] + (scale * np.asarray(mu, dtype=float))[:, None, None] * tang

@@ -9,6 +9,7 @@ non-convex BVH meshes is not meaningful, so meshes enter as hulls).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any, Sequence
 
 import numpy as np
@@ -92,18 +93,22 @@ def object_geometry(shape: Any) -> Any:
     return convex_hull(verts)
 
 
-_REQUEST: list = []  # one signed-distance request, reused by every query
+@lru_cache(maxsize=1)
+def _signed_distance_request() -> Any:
+    """One request for every query (its settings never change; building it per query cost
+    more than many of the queries)."""
+    import coal
+
+    req = coal.DistanceRequest()
+    req.enable_signed_distance = True
+    return req
 
 
 def query(g1: Any, T1: Any, g2: Any, T2: Any) -> Contact:
     import coal
 
-    if not _REQUEST:
-        req = coal.DistanceRequest()
-        req.enable_signed_distance = True
-        _REQUEST.append(req)
     res = coal.DistanceResult()
-    d = coal.distance(g1, T1, g2, T2, _REQUEST[0], res)
+    d = coal.distance(g1, T1, g2, T2, _signed_distance_request(), res)
     n = np.asarray(res.normal, dtype=float)
     nn = np.linalg.norm(n)
     return Contact(-float(d), np.asarray(res.getNearestPoint1(), dtype=float).copy(),
@@ -180,14 +185,15 @@ class ChainBody:
     finger: int
     link: int  # the tip is link = joints
     geom: Any
-    R: np.ndarray
-    p: np.ndarray
+    R: np.ndarray  # (3, 3), or (K, 3, 3) over K configurations
+    p: np.ndarray  # (3,), or (K, 3)
     radius: float  # a sphere of this radius about p holds the body
 
 
-def chain_bodies(fingers: Sequence[Any], chains: Sequence[Any], k: int) -> list[ChainBody]:
+def chain_bodies(fingers: Sequence[Any], chains: Sequence[Any], k: Any) -> list[ChainBody]:
     """Capsule links (zero-length ones left out) and sphere tips of every finger at the
-    configuration k of their batched chain states."""
+    configuration k of their batched chain states; k may also be a slice or index array,
+    giving every body's R (K, 3, 3) and p (K, 3) over those configurations at once."""
     out = []
     for i, (f, st) in enumerate(zip(fingers, chains)):
         for j in range(f.joints):
@@ -197,6 +203,8 @@ def chain_bodies(fingers: Sequence[Any], chains: Sequence[Any], k: int) -> list[
             g, R0, p0 = capsule_x(f.link_radius, L)
             R = st.R[k, j]
             out.append(ChainBody(i, j, g, R @ R0, st.o[k, j] + R @ p0, 0.5 * L + f.link_radius))
-        out.append(ChainBody(i, f.joints, sphere(f.tip_radius), np.eye(3), st.tip[k],
+        tip = st.tip[k]
+        out.append(ChainBody(i, f.joints, sphere(f.tip_radius),
+                             np.broadcast_to(np.eye(3), tip.shape[:-1] + (3, 3)), tip,
                              f.tip_radius))
     return out

@@ -2,9 +2,10 @@
 
 Each iteration solves (J^T J + lambda D) dx = -J^T r with D the diagonal of J^T J (Marquardt
 scaling, so the damping is invariant to the units of each variable) by sparse LU (COLAMD, or
-a reverse Cuthill-McKee order for problems banded in time, where it finds less fill-in). Bounds are honoured by projection:
-variables at a bound whose gradient pushes outward are held for the iteration, the step is
-clipped to the box, and a step is accepted only if the cost falls (Nielsen's damping update).
+a reverse Cuthill-McKee order for problems banded in time, where it finds less fill-in).
+Bounds are honoured by projection: variables at a bound whose gradient pushes outward are
+held for the iteration, the step is clipped to the box, and a step is accepted only if the
+cost falls (Nielsen's damping update).
 
 With ``x_scale`` (a typical magnitude per variable) two safeguards act in scaled variables
 x / x_scale: the damping diagonal has a floor (``curvature_floor`` times the mean scaled
@@ -82,10 +83,10 @@ def levenberg_marquardt(evaluate: Evaluate, x0: np.ndarray, lower: np.ndarray | 
         Hf = H[idx][:, idx]
         if ordering == "band":
             perm = reverse_cuthill_mckee(Hf.tocsr(), symmetric_mode=True)
-            Hp = Hf[perm][:, perm].tocsc()
+            Hp, permc = Hf[perm][:, perm].tocsc(), "NATURAL"
         else:
             perm = np.arange(len(idx))
-            Hp = Hf
+            Hp, permc = Hf, "COLAMD"
         dp = d[idx][perm]
         gp = g[idx][perm]
         accepted = False
@@ -94,9 +95,7 @@ def levenberg_marquardt(evaluate: Evaluate, x0: np.ndarray, lower: np.ndarray | 
             step_f = np.empty(len(idx))
             try:
                 # symmetric positive definite: no pivoting away from the diagonal
-                step_f[perm] = spla.splu(A, permc_spec=("NATURAL" if ordering == "band"
-                                                         else "COLAMD"),
-                                         diag_pivot_thresh=0.0,
+                step_f[perm] = spla.splu(A, permc_spec=permc, diag_pivot_thresh=0.0,
                                          options={"SymmetricMode": True}).solve(-gp)
             except RuntimeError:
                 step_f[:] = np.nan

@@ -1,9 +1,9 @@
 """The collision term of 000's synthesis: sum over body pairs of g(penetration), as residuals
 sqrt(g(pen)). Bodies: the fingers' capsule links and tip spheres, the object at each keyframe,
 the palm (the half-space below its plane; links that start at a finger's base start on it
-and are left out) and the table. Penetrations come from coal with witness points and the normal n from
-body 1 to body 2; with the witnesses held in their bodies (the envelope theorem),
-d pen = n . (d w_1 - d w_2)."""
+and are left out) and the table. Penetrations come from coal with witness points and the
+normal n from body 1 to body 2; with the witnesses held in their bodies (the envelope
+theorem), d pen = n . (d w_1 - d w_2)."""
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -18,7 +18,6 @@ import numpy as np
 from stages.geometry import so3
 from stages.geometry.penalty import sqrt_g
 from stages.hands import collision as col
-from stages.hands.kinematics import finger_fk
 from stages.optim.cost import Residual, TripletBuilder
 from stages.whole_hand.problem import WholeHandState, coupling_matrix
 
@@ -67,14 +66,11 @@ class Collision:
         dtheta *= np.arange(f.joints)[None, :] <= link[:, None]
         return dtheta @ coupling_matrix(f)
 
-    def _bodies(self, m: Any) -> tuple[list, list, np.ndarray, np.ndarray]:
-        """What does not change over the solve: the bodies (one frame's, for their finger,
-        link, geometry and bounding radius), the pairs of bodies on different fingers, and
-        the (body, obstacle) pairs (a link that starts on the palm is not checked against
-        it). Built on the first evaluation."""
+    def _pairs(self, m: Any, bodies: list) -> tuple[list, np.ndarray, np.ndarray]:
+        """What does not change over the solve, built on the first evaluation: the
+        (body, obstacle) pairs (a link that starts on the palm is not checked against it) and
+        the pairs of bodies on different fingers."""
         if self._static is None:
-            chains = [finger_fk(f, np.zeros((1, f.dof))) for f in m.hand.fingers]
-            bodies = col.chain_bodies(m.hand.fingers, chains, 0)
             fin = np.array([b.finger for b in bodies])
             ia, ib = np.triu_indices(len(bodies), 1)
             keep = fin[ia] != fin[ib]
@@ -82,27 +78,8 @@ class Collision:
                    if not (ob.name == "palm"
                            and col.starts_on_palm(m.hand.fingers[bodies[a].finger],
                                                   bodies[a].link))]
-            self._static = (bodies, obs, ia[keep], ib[keep])
+            self._static = (obs, ia[keep], ib[keep])
         return self._static
-
-    @staticmethod
-    def _poses(s: WholeHandState, bodies: list) -> tuple[np.ndarray, np.ndarray]:
-        """(T, B, 3, 3) and (T, B, 3): every body's pose at every frame (palm frame)."""
-        fingers = s.model.hand.fingers
-        R = np.empty((s.model.T, len(bodies), 3, 3))
-        P = np.empty((s.model.T, len(bodies), 3))
-        for k, b in enumerate(bodies):
-            st = s.chains[b.finger]
-            if b.link == fingers[b.finger].joints:  # the tip sphere
-                R[:, k] = np.eye(3)
-                P[:, k] = st.tip
-                continue
-            _, R0, p0 = col.capsule_x(fingers[b.finger].link_radius,
-                                      float(fingers[b.finger].lengths[b.link]))
-            Rl = st.R[:, b.link]
-            R[:, k] = Rl @ R0
-            P[:, k] = st.o[:, b.link] + Rl @ p0
-        return R, P
 
     def evaluate(self, s: WholeHandState, jac: bool) -> Residual:
         m = s.model
@@ -110,9 +87,12 @@ class Collision:
         Rb, bp = m.base_R, m.base_p
         slices = m.hand.q_slices()
         eye = col.transform(np.eye(3), np.zeros(3))
-        bodies, obs_pairs, ia, ib = self._bodies(m)
+        # every body at every frame: R (T, B, 3, 3), P (T, B, 3)
+        bodies = col.chain_bodies(m.hand.fingers, s.chains, slice(None))
+        obs_pairs, ia, ib = self._pairs(m, bodies)
         nb = len(bodies)
-        R, P = self._poses(s, bodies)
+        R = np.stack([b.R for b in bodies], axis=1)
+        P = np.stack([b.p for b in bodies], axis=1)
         rad = np.array([b.radius for b in bodies])
         # broad phase for every frame and pair at once: bounding spheres, planes
         near_pair = (np.linalg.norm(P[:, ia] - P[:, ib], axis=2)
