@@ -1,6 +1,8 @@
 """Hand kinematics: Karlsruhe against 002's closed form, Jacobians against finite differences."""
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 from omegaconf import OmegaConf
@@ -180,13 +182,14 @@ def test_morphology_jacobians_at_a_point_on_the_fingertip():
         assert np.allclose(J["lengths"][:, :, i], fd, atol=1e-8)
 
 
-def test_tip_jacobian_derivatives_match_finite_differences():
+@pytest.mark.parametrize("k", [1, 3, 5])
+def test_tip_jacobian_derivatives_match_finite_differences(k):
     from stages.hands.kinematics import tip_jacobian_derivatives
 
     r = np.random.default_rng(21)
-    f = random_hand(r, 1, dofs=[3]).fingers[0]
-    raw = f.axes * r.uniform(0.5, 2.0, size=(3, 1))
-    q = r.uniform(-1.5, 1.5, size=(4, 3))
+    f = random_hand(r, 1, dofs=[k]).fingers[0]
+    raw = f.axes * r.uniform(0.5, 2.0, size=(k, 1))
+    q = r.uniform(-1.5, 1.5, size=(4, k))
     u = r.normal(size=(4, 3)) * 0.01
 
     def J(ff, qq, uu):
@@ -196,8 +199,8 @@ def test_tip_jacobian_derivatives_match_finite_differences():
     D = tip_jacobian_derivatives(f, q, raw, u)
     h = 1e-6
     scale = np.abs(J(f, q, u)).max()
-    for m in range(3):
-        e = np.zeros(3)
+    for m in range(k):
+        e = np.zeros(k)
         e[m] = h
         fd = (J(f, q + e, u) - J(f, q - e, u)) / (2 * h)
         assert np.abs(D["q"][..., m] - fd).max() <= 1e-6 * scale
@@ -205,7 +208,7 @@ def test_tip_jacobian_derivatives_match_finite_differences():
               - J(_finger_with(f, lengths=f.lengths - e), q, u)) / (2 * h)
         assert np.abs(D["l"][..., m] - fd).max() <= 1e-6 * max(scale, 1.0)
         for c in range(3):
-            d = np.zeros((3, 3))
+            d = np.zeros((k, 3))
             d[m, c] = h
             fd = (J(_finger_with(f, axes=raw + d), q, u)
                   - J(_finger_with(f, axes=raw - d), q, u)) / (2 * h)
@@ -247,3 +250,41 @@ def test_link_point_jacobians_match_finite_differences():
             fd = (point(_finger_with(f, axes=raw + d), q)
                   - point(_finger_with(f, axes=raw - d), q)) / (2 * h)
             assert np.allclose(D["a"][:, :, j, c], fd, atol=1e-8)
+
+
+def test_forward_kinematics_follows_a_finger_changed_in_place():
+    """The per-finger constants (base rotation, axis cross-product matrices) are cached on
+    the finger; changing its axes or base orientation afterwards must not reuse them."""
+    r = np.random.default_rng(8)
+    f = random_hand(r, 1, dofs=[3]).fingers[0]
+    q = r.uniform(-1.0, 1.0, size=(5, 3))
+    before = finger_fk(f, q).tip
+    for change in ("axes", "base_quat"):
+        if change == "axes":
+            f.axes = so3.normalize(r.normal(size=(3, 3)))
+        else:
+            f.base_quat = so3.normalize(r.normal(size=4))
+        fresh = copy.copy(f)
+        fresh.__dict__.pop("_fk_constants", None)
+        now = finger_fk(f, q)
+        assert not np.allclose(now.tip, before)
+        for name in ("R", "o", "w", "tip"):
+            assert np.array_equal(getattr(now, name), getattr(finger_fk(fresh, q), name))
+        before = now.tip
+
+
+def test_batched_damped_least_squares_is_each_start_on_its_own():
+    """Inverse kinematics runs its random restarts as one batch: each start must take the
+    steps it would take alone (the same poses, bit for bit), stopping on its own."""
+    from stages.hands.analysis import _dls
+
+    r = np.random.default_rng(12)
+    f = random_hand(r, 1, dofs=[4]).fingers[0]
+    target = finger_fk(f, r.uniform(f.q_min, f.q_max)[None]).tip[0]
+    starts = f.q_min + (f.q_max - f.q_min) * r.uniform(size=(6, 4))
+    starts[0] = r.uniform(f.q_min, f.q_max)
+    q, err = _dls(f, target, starts, 60, 1e-3)
+    for i in range(6):
+        qi, ei = _dls(f, target, starts[i], 60, 1e-3)
+        assert np.array_equal(q[i], qi[0]) and err[i] == ei[0]
+    assert err.min() < 1e-6  # some start reaches the reachable target

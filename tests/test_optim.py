@@ -63,3 +63,37 @@ def test_stall_rule_stops_the_tail_near_the_minimum():
     h = stalled.history
     assert h[-4] - h[-1] < 1e-3 * h[-4]
     assert stalled.cost <= full.cost * (1 + 1e-2)
+
+
+def test_cost_sum_jacobian_is_the_weighted_stack_of_its_terms():
+    """CostSum builds one sparse matrix from every term's triplets: duplicates summed within a
+    term, each term's rows scaled by sqrt(weight), terms stacked in order."""
+    from stages.optim.cost import CostSum, Residual
+
+    r = np.random.default_rng(4)
+    n = 7
+
+    class Term:
+        def __init__(self, name, m, nnz):
+            self.name = name
+            self.res = Residual(r.normal(size=m), r.integers(0, m, nnz), r.integers(0, n, nnz),
+                                r.normal(size=nnz))
+
+        def evaluate(self, state, jac):
+            return self.res
+
+    terms = [Term("a", 4, 30), Term("off", 2, 3), Term("b", 3, 20), Term("empty", 0, 0)]
+    cost = CostSum()
+    for t, w in zip(terms, [2.0, 0.0, 0.5, 1.0]):
+        cost.add(t, w)
+    res, J, costs = cost.evaluate(None, n)
+    on = [terms[0], terms[2], terms[3]]
+    expect = sp.vstack([np.sqrt(cost.weights[t.name]) * t.res.jacobian(n) for t in on])
+    assert J.shape == expect.shape == (7, n)
+    assert np.array_equal(J.toarray(), expect.toarray())
+    assert np.array_equal(res, np.concatenate([np.sqrt(cost.weights[t.name]) * t.res.r
+                                               for t in on]))
+    assert set(costs) == {"a", "b", "empty"}
+    assert costs["a"] == pytest.approx(2.0 * terms[0].res.r @ terms[0].res.r)
+    _, J0, _ = cost.evaluate(None, n, jac=False)
+    assert J0 is None

@@ -95,17 +95,28 @@ def inverse_kinematics(f: Finger, target: Sequence[float], q_nominal: np.ndarray
 
 
 def _dls(fin: Finger, target: np.ndarray, q: np.ndarray, iterations: int,
-         damping: float, max_step: float = 0.3) -> tuple[np.ndarray, float]:
+         damping: float, max_step: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+    """Damped least squares from each start in q (n, dof) towards the tip target (3,), all
+    starts in one batch; each stops on its own once within 1e-7 m. The final poses (n, dof)
+    and their tip errors (n,)."""
+    q = np.array(q, dtype=float, ndmin=2)
+    todo = np.arange(len(q))
+    eye = damping**2 * np.eye(3)
     for _ in range(iterations):
-        st = finger_fk(fin, q[None])
-        e = target - st.tip[0]
-        if e @ e < 1e-14:
+        st = finger_fk(fin, q[todo])
+        e = target - st.tip
+        go = ~np.array([ei @ ei < 1e-14 for ei in e])
+        if not go.any():
             break
-        J = point_jacobian(st, st.tip, fin)[0]
-        dq = J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(3), e)
-        dq *= min(1.0, max_step / max(float(np.abs(dq).max()), 1e-12))  # stay in the linear range
-        q = np.clip(q + dq, fin.q_min, fin.q_max)
-    return q, float(np.linalg.norm(target - finger_fk(fin, q[None]).tip[0]))
+        J = point_jacobian(st, st.tip, fin)[go]
+        Jt = J.transpose(0, 2, 1)
+        dq = (Jt @ np.linalg.solve(J @ Jt + eye, e[go][..., None]))[..., 0]
+        # stay in the linear range
+        dq *= np.minimum(1.0, max_step / np.maximum(np.abs(dq).max(axis=1), 1e-12))[:, None]
+        todo = todo[go]
+        q[todo] = np.clip(q[todo] + dq, fin.q_min, fin.q_max)
+    tips = finger_fk(fin, q).tip
+    return q, np.array([np.linalg.norm(target - t) for t in tips])
 
 
 def track_ik(fin: Finger, targets: np.ndarray, rng: np.random.Generator,
@@ -123,13 +134,12 @@ def track_ik(fin: Finger, targets: np.ndarray, rng: np.random.Generator,
     for kk, target in enumerate(targets):
         if kk in anchors:
             cur = np.clip(anchors[kk], fin.q_min, fin.q_max)
-        best, err = _dls(fin, target, cur.copy(), iterations, damping)
-        if err > REACH_TOL:
-            cands = [(err, best)]
-            for _ in range(restarts):
-                start = fin.q_min + (fin.q_max - fin.q_min) * rng.uniform(size=fin.dof)
-                cand, e = _dls(fin, target, start, iterations, damping)
-                cands.append((e, cand))
+        best, err = _dls(fin, target, cur, iterations, damping)
+        best, err = best[0], err[0]
+        if err > REACH_TOL and restarts > 0:
+            starts = fin.q_min + (fin.q_max - fin.q_min) * rng.uniform(size=(restarts, fin.dof))
+            cand, e = _dls(fin, target, starts, iterations, damping)
+            cands = [(err, best)] + list(zip(e, cand))
             reached = [c for e, c in cands if e <= REACH_TOL]
             best = (min(reached, key=lambda c: float(np.abs(c - cur).sum())) if reached
                     else min(cands, key=lambda ec: ec[0])[1])

@@ -24,8 +24,42 @@ def rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Rotation matrices exp(angle * axis) for a unit axis (3,) and angles (B,): Rodrigues,
     R = I + sin(a) K + (1 - cos(a)) K^2 with K = [axis]x."""
     K = so3.skew(np.asarray(axis, dtype=float))
+    return _rodrigues(K, K @ K, angle)
+
+
+def _rodrigues(K: np.ndarray, KK: np.ndarray, angle: np.ndarray) -> np.ndarray:
     a = np.asarray(angle, dtype=float)[:, None, None]
-    return np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
+    return _EYE3 + np.sin(a) * K + (1.0 - np.cos(a)) * KK
+
+
+_EYE3 = np.eye(3)
+_EYE3.flags.writeable = False
+
+
+@dataclass
+class _FingerConstants:
+    """What forward kinematics needs of a finger beyond its joint angles, computed once per
+    geometry: the base rotation, each axis's [a]x and [a]x^2, and whether q are the angles."""
+
+    key: tuple[bytes, bytes]
+    R_base: np.ndarray  # (3, 3)
+    K: np.ndarray  # (k, 3, 3)
+    KK: np.ndarray  # (k, 3, 3)
+    uncoupled: bool
+
+
+def finger_constants(f: Finger) -> _FingerConstants:
+    """The finger's kinematic constants, cached on the finger and recomputed when its base
+    orientation or axes change (inverse kinematics evaluates one finger thousands of times)."""
+    key = (f.base_quat.tobytes(), f.axes.tobytes())
+    c = f.__dict__.get("_fk_constants")
+    if c is None or c.key != key:
+        K = np.stack([so3.skew(a) for a in f.axes])
+        c = _FingerConstants(key, so3.to_matrix(f.base_quat), K,
+                             np.stack([Ki @ Ki for Ki in K]),
+                             bool(f.dof == f.joints and np.all(f.ratio == 1.0)))
+        f.__dict__["_fk_constants"] = c
+    return c
 
 
 @dataclass
@@ -45,17 +79,18 @@ def finger_fk(f: Finger, q: np.ndarray, joint_angles: bool = False) -> ChainStat
     if not joint_angles:
         q = f.joint_angles(q)
     B, k = q.shape
+    c = finger_constants(f)
     R = np.empty((B, k, 3, 3))
     o = np.empty((B, k, 3))
     w = np.empty((B, k, 3))
-    R_prev = np.broadcast_to(so3.to_matrix(f.base_quat), (B, 3, 3))
+    R_prev = np.broadcast_to(c.R_base, (B, 3, 3))
     p = np.broadcast_to(f.base_pos, (B, 3)).copy()
     for i in range(k):
         if i > 0:
             p = p + f.lengths[i - 1] * R_prev[:, :, 0]
         o[:, i] = p
         w[:, i] = R_prev @ f.axes[i]
-        R_prev = R_prev @ rotation(f.axes[i], q[:, i])
+        R_prev = R_prev @ _rodrigues(c.K[i], c.KK[i], q[:, i])
         R[:, i] = R_prev
     tip = p + f.lengths[-1] * R_prev[:, :, 0]
     return ChainState(R, o, w, tip, R_prev)
@@ -66,7 +101,7 @@ def point_jacobian(state: ChainState, points: np.ndarray, f: Finger | None = Non
     """d point / dq for points (B, 3) rigidly attached to the last link: (B, 3, k) per joint,
     or (B, 3, dof) per coordinate when the finger is given (coupled joints summed)."""
     J = so3.cross(state.w, points[:, None, :] - state.o).transpose(0, 2, 1)
-    if f is None or (f.dof == f.joints and np.all(f.ratio == 1.0)):
+    if f is None or finger_constants(f).uncoupled:
         return J
     out = np.zeros(J.shape[:2] + (f.dof,))
     for i in range(f.joints):
@@ -136,28 +171,24 @@ def tip_jacobian_derivatives(f: Finger, q: np.ndarray, axes_raw: np.ndarray,
     p = tip_point(s, offset_local)
     w, o = s.w, s.o
     lever = p[:, None, :] - o  # (B, k, 3): p - o_j
+    # pair arrays are indexed [b, j, m]: the Jacobian column j and the moving joint m (or
+    # length, or axis, n); "later" marks m < j, the joints beyond which column j's frame sits
+    later = np.tri(k, k, -1, dtype=bool)[None, :, :, None]
+    zero = np.zeros(())
+    w_j, w_m = w[:, :, None, :], w[:, None, :, :]
+    lever_j = lever[:, :, None, :]
     # --- joint angles
-    dq = np.zeros((B, 3, k, k))
-    for m in range(k):
-        dp = so3.cross(w[:, m], p - o[:, m])  # (B, 3)
-        for j in range(k):
-            if m < j:
-                dw = so3.cross(w[:, m], w[:, j])
-                do = so3.cross(w[:, m], o[:, j] - o[:, m])
-            else:
-                dw = np.zeros((B, 3))
-                do = np.zeros((B, 3))
-            dq[:, :, j, m] = so3.cross(dw, lever[:, j]) + so3.cross(w[:, j], dp - do)
+    dp = so3.cross(w, lever)[:, None, :, :]  # dp/dq_m
+    dw = np.where(later, so3.cross(w_m, w_j), zero)
+    do = np.where(later, so3.cross(w_m, o[:, :, None, :] - o[:, None, :, :]), zero)
+    dq = (so3.cross(dw, lever_j) + so3.cross(w_j, dp - do)).transpose(0, 3, 1, 2)
     # --- lengths
-    dl = np.zeros((B, 3, k, k))
-    d_link = s.R[:, :, :, 0]  # (B, k, 3) direction of each link
-    for n in range(k):
-        for j in range(k):
-            do = d_link[:, n] if n < j else np.zeros((B, 3))
-            dl[:, :, j, n] = so3.cross(w[:, j], d_link[:, n] - do)
-    # --- axes
-    da = np.zeros((B, 3, k, k, 3))
+    d_link = s.R[:, :, :, 0][:, None, :, :]  # (B, 1, k, 3) direction of each link
+    dl = so3.cross(w_j, d_link - np.where(later, d_link, zero)).transpose(0, 3, 1, 2)
+    # --- axes: omega[:, n, :, c] turns the chain beyond joint n per component c of a_n
     R_base = so3.to_matrix(f.base_quat)
+    omega = np.empty((B, k, 3, 3))
+    dw_n = np.empty((B, k, 3, 3))
     for n in range(k):
         a = axes_raw[n]
         na = np.linalg.norm(a)
@@ -165,27 +196,24 @@ def tip_jacobian_derivatives(f: Finger, q: np.ndarray, axes_raw: np.ndarray,
         du_da = (np.eye(3) - np.outer(u, u)) / na
         R_parent = s.R[:, n - 1] if n > 0 else np.broadcast_to(R_base, (B, 3, 3))
         Jl = so3.left_jacobian(q[:, n, None] * u)
-        omega = R_parent @ Jl @ (q[:, n, None, None] * du_da)  # (B, 3, 3): columns per da
-        dw_n = R_parent @ du_da  # d w_n / d a_n (B, 3, 3)
-        for c in range(3):
-            om = omega[:, :, c]
-            dp = so3.cross(om, p - o[:, n])
-            for j in range(k):
-                if j > n:
-                    dw = so3.cross(om, w[:, j])
-                    do = so3.cross(om, o[:, j] - o[:, n])
-                elif j == n:
-                    dw = dw_n[:, :, c]
-                    do = np.zeros((B, 3))
-                else:
-                    dw = np.zeros((B, 3))
-                    do = np.zeros((B, 3))
-                da[:, :, j, n, c] = so3.cross(dw, lever[:, j]) + so3.cross(w[:, j], dp - do)
+        omega[:, n] = R_parent @ Jl @ (q[:, n, None, None] * du_da)
+        dw_n[:, n] = R_parent @ du_da  # d w_n / d a_n
+    om = omega.transpose(0, 1, 3, 2)[:, None]  # (B, 1, n, c, 3)
+    dp = so3.cross(om, lever[:, None, :, None, :])  # (B, 1, n, c, 3)
+    own = np.eye(k, dtype=bool)[None, :, :, None, None]
+    dw = np.where(later[..., None], so3.cross(om, w[:, :, None, None, :]),
+                  np.where(own, dw_n.transpose(0, 1, 3, 2)[:, None], zero))
+    do = np.where(later[..., None],
+                  so3.cross(om, (o[:, :, None, :] - o[:, None, :, :])[:, :, :, None, :]), zero)
+    da = (so3.cross(dw, lever[:, :, None, None, :])
+          + so3.cross(w[:, :, None, None, :], dp - do)).transpose(0, 4, 1, 2, 3)
     # --- offset on the fingertip
     du = np.zeros((B, 3, k, 3))
     for j in range(k):
         du[:, :, j, :] = np.einsum("bij,bjc->bic", so3.skew(w[:, j]), s.R_tip)
-    return {"q": dq, "l": dl, "a": da, "u": du}
+    # contiguous, as consumers' einsum kernels (and so their sums' rounding) follow the layout
+    return {"q": np.ascontiguousarray(dq), "l": np.ascontiguousarray(dl),
+            "a": np.ascontiguousarray(da), "u": du}
 
 
 def link_point_jacobians(f: Finger, q: np.ndarray, axes_raw: np.ndarray, link: int,

@@ -87,8 +87,14 @@ class CostSum:
 
     def evaluate(self, state: Any, n: int, jac: bool = True
                  ) -> tuple[np.ndarray, sp.csr_matrix | None, dict[str, float]]:
-        """Stacked sqrt(w) r, its Jacobian, and the cost of each term."""
-        rs, Js, costs = [], [], {}
+        """Stacked sqrt(w) r, its Jacobian, and the cost of each term.
+
+        The terms' triplets go into one sparse matrix, built once: duplicates are summed row by
+        row, as they would be term by term, and each row is then scaled by its term's sqrt(w).
+        """
+        rs, costs = [], {}
+        rows, cols, vals, scales = [], [], [], []
+        m = 0
         for name in self.active():
             w = self.weights[name]
             res = self.terms[name].evaluate(state, jac)
@@ -96,10 +102,20 @@ class CostSum:
             rs.append(s * res.r)
             costs[name] = float(w * res.r @ res.r)
             if jac:
-                Js.append(s * res.jacobian(n))
+                assert res.rows is not None and res.cols is not None and res.vals is not None
+                rows.append(res.rows.ravel() + m)
+                cols.append(res.cols.ravel())
+                vals.append(res.vals.ravel())
+                scales.append(np.full(len(res.r), s))
+            m += len(res.r)
         r = np.concatenate(rs) if rs else np.zeros(0)
-        J = sp.vstack(Js, format="csr") if (jac and Js) else (
-            sp.csr_matrix((0, n)) if jac else None)
+        if not jac:
+            return r, None, costs
+        if not rs:
+            return r, sp.csr_matrix((0, n)), costs
+        J = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(m, n))
+        J.data *= np.repeat(np.concatenate(scales), np.diff(J.indptr))
         return r, J, costs
 
 
