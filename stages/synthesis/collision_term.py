@@ -30,13 +30,15 @@ class Obstacle:
     #: broad phase for a half-space n . x <= d
     plane: tuple[np.ndarray, float] | None = None
 
-    def far(self, k: int, centre: np.ndarray, radius: float, eps: float) -> bool:
+    def far(self, centre: np.ndarray, radius: float, eps: float) -> np.ndarray:
+        """Whether a sphere of ``radius`` about the centre at each keyframe (K, 3) is beyond
+        eps of the body (K,)."""
         if self.radius is not None:
-            return float(np.linalg.norm(centre - self.p[k])) > self.radius + radius + eps
+            return np.linalg.norm(centre - self.p, axis=-1) > self.radius + radius + eps
         if self.plane is not None:
             n, d = self.plane
-            return float(n @ centre - d) > radius + eps  # well on the free side
-        return False
+            return centre @ n - d > radius + eps  # well on the free side
+        return np.zeros(len(centre), dtype=bool)
 
 
 class Collision:
@@ -77,40 +79,51 @@ class Collision:
 
     def evaluate(self, s: Any, jac: bool) -> Residual:
         m = s.model
-        res, tb, row = [], TripletBuilder(), 0
-        pending: list = []  # (finger, link, keyframe, witness, coef, row)
-        for k in range(m.K):
-            bodies = col.chain_bodies(s.finger_models, s.chain, k)
-            pairs = []
-            for a in range(len(bodies)):
-                A = bodies[a]
-                for b in range(a + 1, len(bodies)):  # other fingers only
-                    if bodies[b].finger != A.finger:
-                        pairs.append((A, bodies[b]))
-                for ob in self.obstacles:
-                    if ob.name == "palm" and col.starts_on_palm(s.finger_models[A.finger],
-                                                                A.link):
-                        continue  # links that start at the base start on the palm
-                    pairs.append((A, ob))
-            for A, B in pairs:
-                if (B.far(k, A.p, A.radius, m.eps) if isinstance(B, Obstacle)
-                        else np.linalg.norm(A.p - B.p) > A.radius + B.radius + m.eps):
-                    res.append(0.0)  # far apart: g = 0 with zero slope
-                    row += 1
+        # every body over all keyframes: R (K, 3, 3), p (K, 3)
+        bodies = col.chain_bodies(s.finger_models, s.chain, slice(None))
+        pairs: list[tuple[int, Any]] = []  # (body, later body on another finger | obstacle)
+        for a, A in enumerate(bodies):
+            pairs += [(a, b) for b in range(a + 1, len(bodies))
+                      if bodies[b].finger != A.finger]
+            # links that start at the base start on the palm
+            pairs += [(a, ob) for ob in self.obstacles
+                      if not (ob.name == "palm"
+                              and col.starts_on_palm(s.finger_models[A.finger], A.link))]
+        # broad phase at every keyframe at once; a pair far apart has g = 0 with zero slope
+        near = np.empty((m.K, len(pairs)), dtype=bool)
+        for j, (a, B) in enumerate(pairs):
+            A = bodies[a]
+            if isinstance(B, Obstacle):
+                near[:, j] = ~B.far(A.p, A.radius, m.eps)
+            else:
+                near[:, j] = ~(np.linalg.norm(A.p - bodies[B].p, axis=-1)
+                               > A.radius + bodies[B].radius + m.eps)
+        res = np.zeros(near.size)
+        tb = TripletBuilder()
+        ks, js = np.nonzero(near)  # keyframe by keyframe, the pairs in order
+        if not len(ks):
+            return tb.residual(res)
+        hits = []
+        for k, j in zip(ks, js):
+            a, B = pairs[j]
+            A = bodies[a]
+            other = B if isinstance(B, Obstacle) else bodies[B]
+            hits.append(col.query(A.geom, col.transform(A.R[k], A.p[k]), other.geom,
+                                  col.transform(other.R[k], other.p[k])))
+        r, d = sqrt_g(np.array([c.penetration for c in hits]), m.eps)
+        rows = ks * len(pairs) + js
+        res[rows] = r
+        if jac:
+            pending: list = []  # (finger, link, keyframe, witness, coef, row)
+            for k, j, row, c, dk in zip(ks, js, rows, hits, d):
+                if dk == 0.0:
                     continue
-                if isinstance(B, Obstacle):
-                    c = col.query(A.geom, col.transform(A.R, A.p), B.geom,
-                                  col.transform(B.R[k], B.p[k]))
-                else:
-                    c = col.query(A.geom, col.transform(A.R, A.p), B.geom,
-                                  col.transform(B.R, B.p))
-                r, d = sqrt_g(np.array([c.penetration]), m.eps)
-                res.append(r[0])
-                if jac and d[0] != 0.0:
-                    pending.append((A.finger, A.link, k, c.point1, d[0] * c.normal, row))
-                    if not isinstance(B, Obstacle):
-                        pending.append((B.finger, B.link, k, c.point2, -d[0] * c.normal, row))
-                row += 1
-        if jac and pending:
-            self._flush(tb, s, pending)
-        return tb.residual(np.asarray(res, dtype=float))
+                a, B = pairs[j]
+                pending.append((bodies[a].finger, bodies[a].link, k, c.point1, dk * c.normal,
+                                row))
+                if not isinstance(B, Obstacle):
+                    pending.append((bodies[B].finger, bodies[B].link, k, c.point2,
+                                    -dk * c.normal, row))
+            if pending:
+                self._flush(tb, s, pending)
+        return tb.residual(res)
