@@ -9,6 +9,7 @@ the hand (URDF, MJCF, morphology.json), keyframe arrays, metrics, a figure and a
 from __future__ import annotations
 
 import json
+import sys
 from typing import Any
 
 import numpy as np
@@ -30,6 +31,8 @@ def _mapper():
     that drives the pipeline under a ``distributed.Client``). Inside a Dask worker (a sweep
     job, the regression) the starts run in turn: the cluster is already busy with the jobs,
     and starts that shared the worker's process would only contend for its GIL."""
+    if "distributed" not in sys.modules:
+        return None  # no client nor worker without it (and its import costs half a second)
     try:
         from distributed import get_client, get_worker
     except ImportError:
