@@ -99,3 +99,33 @@ def test_collision_term_jacobian_and_sign():
     # pairs are smooth (the nearest features do not switch within the step)
     err = check_jacobian(fun, x, h=1e-7, scale=np.ones_like(x))
     assert err <= 1e-4, err
+
+
+def test_collision_broad_phase_leaves_out_only_pairs_beyond_eps(monkeypatch):
+    """The broad phase (bounding spheres over all keyframes at once, the table's plane) must
+    drop only pairs whose penalty is zero: with it switched off, every pair goes to coal,
+    and the residuals and Jacobian are the same."""
+    from stages.hands import collision as col
+    from stages.synthesis.collision_term import Collision, Obstacle
+
+    def term_value(model, x, broad: bool):
+        K = model.K
+        eye = np.broadcast_to(np.eye(3), (K, 3, 3))
+        ball = Obstacle("object", col.sphere(0.03), eye, np.tile([0.02, 0.0, 0.03], (K, 1)),
+                        radius=0.03 if broad else None)
+        table = Obstacle("table", col.halfspace([0, 0, 1], -0.02), eye, np.zeros((K, 3)),
+                         plane=(np.array([0.0, 0.0, 1.0]), -0.02) if broad else None)
+        res = Collision([ball, table]).evaluate(SynthesisState(model, x), True)
+        return res.r, res.jacobian(model.n).toarray()
+
+    bodies = col.chain_bodies
+    for seed in (7, 8, 9):
+        model, x = random_problem(seed, K=4)
+        model.eps = 0.01
+        r, J = term_value(model, x, True)
+        with monkeypatch.context() as mp:
+            mp.setattr(col, "chain_bodies",
+                       lambda *a: [setattr(b, "radius", 1e3) or b for b in bodies(*a)])
+            r_all, J_all = term_value(model, x, False)
+        assert np.any(r > 0) and np.any(r_all == 0)
+        assert np.array_equal(r, r_all) and np.array_equal(J, J_all)
