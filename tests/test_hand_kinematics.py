@@ -253,8 +253,9 @@ def test_link_point_jacobians_match_finite_differences():
 
 
 def test_forward_kinematics_follows_a_finger_changed_in_place():
-    """The per-finger constants (base rotation, axis cross-product matrices) are cached on
-    the finger; changing its axes or base orientation afterwards must not reuse them."""
+    """The per-finger constants (base rotation, axis cross-product matrices, coupling) are
+    cached on the finger; changing its axes, base orientation or coupling afterwards must not
+    reuse them."""
     r = np.random.default_rng(8)
     f = random_hand(r, 1, dofs=[3]).fingers[0]
     q = r.uniform(-1.0, 1.0, size=(5, 3))
@@ -271,6 +272,9 @@ def test_forward_kinematics_follows_a_finger_changed_in_place():
         for name in ("R", "o", "w", "tip"):
             assert np.array_equal(getattr(now, name), getattr(finger_fk(fresh, q), name))
         before = now.tip
+    f.ratio = np.array([1.0, 1.0, 0.5])
+    assert not np.array_equal(point_jacobian(finger_fk(f, q), before, f),
+                              point_jacobian(finger_fk(f, q), before))
 
 
 def test_batched_damped_least_squares_is_each_start_on_its_own():

@@ -41,7 +41,7 @@ class _FingerConstants:
     """What forward kinematics needs of a finger beyond its joint angles, computed once per
     geometry: the base rotation, each axis's [a]x and [a]x^2, and whether q are the angles."""
 
-    key: tuple[bytes, bytes]
+    key: tuple[bytes, ...]
     R_base: np.ndarray  # (3, 3)
     K: np.ndarray  # (k, 3, 3)
     KK: np.ndarray  # (k, 3, 3)
@@ -50,8 +50,9 @@ class _FingerConstants:
 
 def finger_constants(f: Finger) -> _FingerConstants:
     """The finger's kinematic constants, cached on the finger and recomputed when its base
-    orientation or axes change (inverse kinematics evaluates one finger thousands of times)."""
-    key = (f.base_quat.tobytes(), f.axes.tobytes())
+    orientation, axes or joint coupling change (inverse kinematics evaluates one finger
+    thousands of times)."""
+    key = (f.base_quat.tobytes(), f.axes.tobytes(), f.ratio.tobytes(), f.source.tobytes())
     c = f.__dict__.get("_fk_constants")
     if c is None or c.key != key:
         K = np.stack([so3.skew(a) for a in f.axes])
