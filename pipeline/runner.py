@@ -152,10 +152,26 @@ def _run_dir(container: dict) -> Path:
 USABLE = ("ok", "short")
 
 
+def one_blas_thread() -> Any:
+    """A context in which BLAS runs on one thread, as it does on a Dask worker
+    (``cluster.THREAD_ENV``). A threaded BLAS splits large sums (a dot product of 10^4
+    terms and more) across threads and so rounds them differently: without this, a stage
+    computed in a plain run on this machine's cores and the same stage computed on a worker
+    would store different numbers under the same key, and iterative solves can amplify that
+    into a different result. numpy and scipy each load their own BLAS; both are loaded first
+    so that both are limited."""
+    import numpy  # noqa: F401
+    import scipy.linalg  # noqa: F401
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def _compute(stage: Stage, fn: Callable, ctx: StageContext) -> tuple[dict, str | None]:
     """Run the stage; returns its metrics and None, or metrics and the failure reason."""
     try:
-        metrics = fn(ctx) or {}
+        with one_blas_thread():
+            metrics = fn(ctx) or {}
     except StageFailed as exc:
         metrics = dict(exc.metrics)
         metrics.setdefault("status", "failed")

@@ -183,3 +183,26 @@ def test_bad_dag_is_refused(outputs, bad):
     res = run_pipeline_cli(outputs, bad)
     assert res.returncode == 2
     assert "pipeline.stages.a.needs" in res.stderr
+
+
+def test_a_stage_computes_on_one_blas_thread_wherever_it_runs(tmp_path):
+    """Threaded BLAS sums round differently; a stage runs with BLAS on one thread, as on a
+    Dask worker, so that a plain run stores the numbers a worker would under the same key."""
+    from types import SimpleNamespace
+
+    import numpy  # noqa: F401  (both BLAS libraries loaded before the caller's limit)
+    import scipy.linalg  # noqa: F401
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from pipeline.runner import _compute
+
+    def blas_threads() -> list[int]:
+        return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+
+    with threadpool_limits(limits=2, user_api="blas"):
+        outside = blas_threads()
+        metrics, reason = _compute(None, lambda ctx: {"threads": blas_threads()},
+                                   SimpleNamespace(out=tmp_path))
+        after = blas_threads()
+    assert reason is None and outside and set(outside) == {2} and after == outside
+    assert set(metrics["threads"]) == {1} and len(metrics["threads"]) == len(outside)
