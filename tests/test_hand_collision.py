@@ -131,3 +131,21 @@ def test_hand_against_an_object_uses_the_witness_normal():
     c = res["finger1_tip"]
     assert c.penetration == pytest.approx(0.003, abs=1e-6)
     assert np.allclose(c.normal, [0, 0, -1], atol=1e-6)
+
+
+def test_broad_phase_sphere_beyond_plane_sphere_and_unbounded():
+    from stages.hands.collision import sphere_beyond
+
+    p = np.array([[0.0, 0.0, 0.05], [0.0, 0.0, 0.012], [0.0, 0.0, 0.0105]])
+    # the half-space z <= 0: a sphere of radius 0.01 is beyond eps = 1 mm above z = 0.011
+    plane = (np.array([0.0, 0.0, 1.0]), 0.0)
+    assert sphere_beyond(p, 0.01, 1e-3, plane=plane).tolist() == [True, True, False]
+    # a ball of radius 0.02 about (0, 0, -0.02): clear once the centres are 0.031 apart
+    centre = np.array([0.0, 0.0, -0.02])
+    assert sphere_beyond(p, 0.01, 1e-3, centre=centre, radius=0.02).tolist() == [True, True,
+                                                                                   False]
+    # one centre per point (a body that moves over the keyframes)
+    centres = np.array([[0.0, 0.0, 0.05], [0.0, 0.0, -0.02], [0.0, 0.0, -0.1]])
+    assert sphere_beyond(p, 0.01, 1e-3, centre=centres, radius=0.02).tolist() == [False, True,
+                                                                                    True]
+    assert not sphere_beyond(p, 0.01, 1e-3).any()  # unbounded: always checked

@@ -178,6 +178,20 @@ def starts_on_palm(finger: Any, link: int) -> bool:
     return link < finger.joints and float(np.sum(finger.lengths[:link])) <= 1e-9
 
 
+def sphere_beyond(p: np.ndarray, r: float, eps: float,
+                  plane: tuple[np.ndarray, float] | None = None,
+                  centre: np.ndarray | None = None, radius: float | None = None) -> np.ndarray:
+    """Broad phase: whether a sphere of radius r about each point p (..., 3) is more than eps
+    from a body bounded by the half-space n . x <= d (``plane``) or by a sphere of ``radius``
+    about ``centre`` (one per point, or one for all); never, for an unbounded body."""
+    if plane is not None:
+        n, d = plane
+        return p @ n - d > r + eps  # well on the free side
+    if radius is not None:
+        return np.linalg.norm(p - centre, axis=-1) > radius + r + eps
+    return np.zeros(p.shape[:-1], dtype=bool)
+
+
 @dataclass
 class ChainBody:
     """A finger body at one configuration, with a bounding sphere for the broad phase."""

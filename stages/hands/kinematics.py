@@ -20,20 +20,15 @@ from stages.hands.morphology import Finger, Hand
 EX = np.array([1.0, 0.0, 0.0])
 
 
-def rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Rotation matrices exp(angle * axis) for a unit axis (3,) and angles (B,): Rodrigues,
-    R = I + sin(a) K + (1 - cos(a)) K^2 with K = [axis]x."""
-    K = so3.skew(np.asarray(axis, dtype=float))
-    return _rodrigues(K, K @ K, angle)
+_EYE3 = np.eye(3)
+_EYE3.flags.writeable = False
 
 
 def _rodrigues(K: np.ndarray, KK: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rotation matrices exp(angle * axis) for angles (B,) about a unit axis given by
+    K = [axis]x and KK = K^2: Rodrigues, R = I + sin(a) K + (1 - cos(a)) K^2."""
     a = np.asarray(angle, dtype=float)[:, None, None]
     return _EYE3 + np.sin(a) * K + (1.0 - np.cos(a)) * KK
-
-
-_EYE3 = np.eye(3)
-_EYE3.flags.writeable = False
 
 
 @dataclass
@@ -137,7 +132,7 @@ def morphology_jacobians(f: Finger, q: np.ndarray, axes_raw: np.ndarray | None =
     d_base = np.broadcast_to(np.eye(3), (B, 3, 3)).copy()
     raw = f.axes if axes_raw is None else np.asarray(axes_raw, dtype=float)
     d_axes = np.zeros((B, 3, k, 3))
-    R_base = so3.to_matrix(f.base_quat)
+    R_base = finger_constants(f).R_base
     for i in range(k):
         a = raw[i]
         na = np.linalg.norm(a)
@@ -187,7 +182,7 @@ def tip_jacobian_derivatives(f: Finger, q: np.ndarray, axes_raw: np.ndarray,
     d_link = s.R[:, :, :, 0][:, None, :, :]  # (B, 1, k, 3) direction of each link
     dl = so3.cross(w_j, d_link - np.where(later, d_link, zero)).transpose(0, 3, 1, 2)
     # --- axes: omega[:, n, :, c] turns the chain beyond joint n per component c of a_n
-    R_base = so3.to_matrix(f.base_quat)
+    R_base = finger_constants(f).R_base
     omega = np.empty((B, k, 3, 3))
     dw_n = np.empty((B, k, 3, 3))
     for n in range(k):
@@ -232,7 +227,7 @@ def link_point_jacobians(f: Finger, q: np.ndarray, axes_raw: np.ndarray, link: i
     dq = np.zeros((B, 3, k))
     dl = np.zeros((B, 3, k))
     da = np.zeros((B, 3, k, 3))
-    R_base = so3.to_matrix(f.base_quat)
+    R_base = finger_constants(f).R_base
     for j in range(link + 1):
         dq[:, :, j] = so3.cross(s.w[:, j], P - s.o[:, j])
         d_j = s.R[:, j, :, 0]

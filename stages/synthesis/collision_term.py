@@ -33,12 +33,7 @@ class Obstacle:
     def far(self, centre: np.ndarray, radius: float, eps: float) -> np.ndarray:
         """Whether a sphere of ``radius`` about the centre at each keyframe (K, 3) is beyond
         eps of the body (K,)."""
-        if self.radius is not None:
-            return np.linalg.norm(centre - self.p, axis=-1) > self.radius + radius + eps
-        if self.plane is not None:
-            n, d = self.plane
-            return centre @ n - d > radius + eps  # well on the free side
-        return np.zeros(len(centre), dtype=bool)
+        return col.sphere_beyond(centre, radius, eps, self.plane, self.p, self.radius)
 
 
 class Collision:

@@ -34,12 +34,7 @@ class FixedBody:
 
     def far(self, p: np.ndarray, r: float, eps: float) -> np.ndarray:
         """Whether a sphere of radius r about each point p (..., 3) is beyond eps of it."""
-        if self.plane is not None:
-            n, d = self.plane
-            return p @ n - d > r + eps
-        if self.radius is not None:
-            return np.linalg.norm(p - self.centre, axis=-1) > self.radius + r + eps
-        return np.zeros(p.shape[:-1], dtype=bool)
+        return col.sphere_beyond(p, r, eps, self.plane, self.centre, self.radius)
 
 
 class Collision:
