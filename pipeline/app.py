@@ -10,7 +10,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from pipeline import schema  # noqa: F401  (registers the structured config)
-from pipeline.errors import ConfigError
+from pipeline.errors import ConfigError, OutputError
 from pipeline.paths import CONF_DIR
 from pipeline.runner import prepare, run_pipeline
 
@@ -59,45 +59,121 @@ def group_options(group: str) -> list[str]:
     return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
 
 
-def explain(exc: BaseException) -> str:
-    """One line, naming the key, for an error Hydra or OmegaConf raised while composing."""
+def _causes(exc: BaseException) -> list[BaseException]:
+    out, seen = [], set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        seen.add(id(cur))
+        out.append(cur)
+        cur = cur.__cause__ or cur.__context__
+    return out
+
+
+def _yaml_line(err: BaseException) -> str | None:
+    """A YAML syntax error as file, line and column, and what the parser expected."""
+    mark = getattr(err, "problem_mark", None)
+    if mark is None:
+        return None
+    where = f"{mark.name}, line {mark.line + 1}, column {mark.column + 1}"
+    what = ": ".join(x for x in (getattr(err, "context", None), getattr(err, "problem", None))
+                     if x)
+    return f"config error: {where}: YAML syntax: {what or type(err).__name__}"
+
+
+def _list_index(overrides: Sequence[str], key: str, child: str) -> str:
+    """``key[i]`` for the element of a list override that holds ``child``, else ``key``."""
+    try:
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
+        for ov in OverridesParser.create().parse_overrides(list(overrides)):
+            if ov.key_or_group.lstrip("+~") == key:
+                value = ov.value()
+                if isinstance(value, list):
+                    for i, item in enumerate(value):
+                        if isinstance(item, dict) and child in item:
+                            return f"{key}[{i}]"
+    except Exception:  # the override itself is malformed: name the key without the index
+        pass
+    return key
+
+
+def explain(exc: BaseException, overrides: Sequence[str] = ()) -> str:
+    """One line, naming the key (and the file, for an error in a config file), for an error
+    Hydra, OmegaConf or YAML raised while composing."""
+    import re
+
     from hydra.errors import MissingConfigException, OverrideParseException
 
-    if isinstance(exc, ConfigError):
+    from pipeline.validate import did_you_mean
+
+    if isinstance(exc, (ConfigError, OutputError)):
         return exc.line()
     if isinstance(exc, MissingConfigException):
         missing = getattr(exc, "missing_cfg_file", "") or ""
         group = missing.rsplit("/", 1)[0] if "/" in missing else ""
         if group in GROUPS:
             name = missing.rsplit("/", 1)[1]
-            return ConfigError(group, "allowed: " + ", ".join(group_options(group)),
-                               name).line()
+            options = group_options(group)
+            return ConfigError(group, "allowed: " + ", ".join(options)
+                               + did_you_mean(name, options), name).line()
         return f"config error: {str(exc).splitlines()[0]}"
     if isinstance(exc, OverrideParseException):
         return f"config error: override {exc.override!r}: {str(exc.message).splitlines()[0]}"
-    cause = exc
-    while cause.__cause__ is not None and not hasattr(cause, "full_key"):
-        cause = cause.__cause__
-    full_key = getattr(cause, "full_key", None)
+    chain = _causes(exc)
+    for err in chain:
+        line = _yaml_line(err)
+        if line:
+            return line
+    outer = str(exc).splitlines()[0] if str(exc) else ""
+    in_file = re.match(r"In '([^']+)':", outer)
+    overridden = re.match(r"Could not (?:override|append to config)\.? ?'?([^'.]*(?:\.[^'.]+)*)'?",
+                          outer)
+    cause = next((c for c in chain if getattr(c, "full_key", None)), chain[-1])
+    full_key = str(getattr(cause, "full_key", "") or "")
     msg = str(getattr(cause, "msg", None) or cause).strip().splitlines()
     first = msg[0] if msg else type(cause).__name__
-    if full_key:
-        if "not in struct" in first or "not in" in first and "Key" in first:
-            return f"config error: {full_key}: unknown key"
-        return f"config error: {full_key}: {first}"
-    return f"config error: {first}"
+    suffix = f" (in {in_file.group(1)})" if in_file else ""
+    if overridden and full_key and not full_key.startswith(overridden.group(1)):
+        # a key inside a structured value of the override (a motion segment)
+        full_key = _list_index(overrides, overridden.group(1), full_key) + "." + full_key
+    if not full_key:
+        return f"config error: {first}{suffix}"
+    if re.search(r"not in struct|not in '|Key '.*' not in", first):
+        parent = getattr(cause, "parent_node", None)
+        options: list[str] = []
+        try:
+            options = [str(k) for k in parent.keys()] if parent is not None else []
+        except Exception:
+            options = []
+        name = full_key.rsplit(".", 1)[-1]
+        return f"config error: {full_key}: unknown key{did_you_mean(name, options)}{suffix}"
+    conv = re.match(r"Value '(.*)' of type '(\w+)' could not be converted to (\w+)", first)
+    if conv:
+        want = {"Float": "a number", "Integer": "an integer", "Boolean": "true or false"}.get(
+            conv.group(3), conv.group(3))
+        return f"config error: {full_key}: must be {want} (got {conv.group(1)!r}){suffix}"
+    return f"config error: {full_key}: {first}{suffix}"
 
 
 def _plain_run(args: Sequence[str]) -> bool:
     return not any(a.startswith("-") for a in args)
 
 
-def compose_config(args: Sequence[str]) -> DictConfig:
-    """Compose the config as Hydra's app would, from the same files and overrides."""
+def compose_config(args: Sequence[str], config_name: str = "config") -> DictConfig:
+    """Compose the config as Hydra's app would, from the same files and overrides, after
+    checking that no file or override names code (:mod:`pipeline.guard`)."""
     from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
 
+    from pipeline import guard
+
+    guard.check_overrides(args)
+    if GlobalHydra.instance().is_initialized():  # inside a Hydra app or a notebook's context
+        guard.check_sources(config_name, args)
+        return compose(config_name, overrides=list(args))
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose("config", overrides=list(args))
+        guard.check_sources(config_name, args)
+        return compose(config_name, overrides=list(args))
 
 
 def run_plain(args: Sequence[str]) -> int:
@@ -106,9 +182,16 @@ def run_plain(args: Sequence[str]) -> int:
         cfg = compose_config(args)
         prepared = prepare(cfg)
     except Exception as exc:
-        print(explain(exc), file=sys.stderr)
+        print(explain(exc, args), file=sys.stderr)
         return 2
-    result = run_pipeline(cfg, prepared)
+    try:
+        result = run_pipeline(cfg, prepared)
+    except ConfigError as exc:  # a path the run would write outside its folder
+        print(exc.line(), file=sys.stderr)
+        return 2
+    except OutputError as exc:
+        print(exc.line(), file=sys.stderr)
+        return 1
     print(f"run directory: {result.run_dir}", flush=True)
     if not result.ok:
         failed = [f"{n} ({r.reason})" for n, r in result.records.items() if r.state == "failed"]
@@ -117,10 +200,94 @@ def run_plain(args: Sequence[str]) -> int:
     return 0
 
 
+def _hydra_args(args: Sequence[str]) -> Any:
+    from hydra._internal.utils import get_args_parser
+
+    return get_args_parser().parse_args(list(args))
+
+
+def _with_config_dir(overrides: list[str], config_dir: str | None) -> list[str]:
+    """``--config-dir D`` as the search-path entry Hydra's app would add for it."""
+    if not config_dir:
+        return overrides
+    from pathlib import Path
+
+    entry = f"file://{Path(config_dir).expanduser().resolve()}"
+    out, merged = [], False
+    for ov in overrides:
+        key, _, value = ov.partition("=")
+        if key.lstrip("+") == "hydra.searchpath" and value.strip().startswith("["):
+            inner = value.strip()[1:-1].strip()
+            out.append(f"{key}=[{entry}{', ' + inner if inner else ''}]")
+            merged = True
+        else:
+            out.append(ov)
+    return out if merged else out + [f"hydra.searchpath=[{entry}]"]
+
+
+def sweep_jobs(overrides: Sequence[str]) -> list[list[str]]:
+    """The jobs a basic-sweeper multirun would launch: Hydra's overrides, which every job
+    shares, plus each job's own overrides (Hydra's BasicSweeper split)."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    parsed = OverridesParser.create().parse_overrides(list(overrides))
+    shared = [o.input_line for o in parsed if o.is_hydra_override()]
+    task = [o for o in parsed if not o.is_hydra_override()]
+    (batch,) = BasicSweeper.split_arguments(task, None)
+    return [shared + list(job) for job in batch]
+
+
+def precheck(args: Sequence[str]) -> int:
+    """Before Hydra's app runs (``-m``, ``--cfg``, ...): the command line and every file it
+    selects are checked by :mod:`pipeline.guard`, and a multirun's every job is composed and
+    validated, so that a bad job stops the sweep before the first job runs. Returns the exit
+    code: 0 to go on, 2 after printing one line per bad job."""
+    try:
+        ns = _hydra_args(args)
+    except SystemExit:
+        return 0  # argparse has said what is wrong; Hydra's app will say it again
+    if ns.help or ns.hydra_help or ns.shell_completion or ns.info:
+        return 0
+    overrides = _with_config_dir(list(ns.overrides or []), ns.config_dir)
+    name = ns.config_name or "config"
+    try:
+        if not ns.multirun:
+            compose_config(overrides, name)
+            return 0
+        sweeper = [o for o in overrides if o.split("=", 1)[0].lstrip("+") == "hydra/sweeper"]
+        jobs = [overrides] if sweeper else sweep_jobs(overrides)
+    except Exception as exc:
+        print(explain(exc, overrides), file=sys.stderr)
+        return 2
+    bad = []
+    for i, job in enumerate(jobs):
+        try:
+            if sweeper:  # another sweeper's jobs are not known before it runs
+                from pipeline import guard
+
+                guard.check_overrides(job)
+                continue
+            prepare(compose_config(job, name))
+        except Exception as exc:
+            own = [o for o in job if not o.startswith("hydra")]
+            bad.append(f"job #{i} ({' '.join(own)}): {explain(exc, job)}")
+    for line in bad:
+        print(line, file=sys.stderr)
+    if bad:
+        print(f"{len(bad)} of {len(jobs)} jobs are invalid; none was launched", file=sys.stderr)
+        return 2
+    return 0
+
+
 def main() -> None:
     """Plain overrides run directly on the composed config (one composition, nothing written
-    before validation); flags (``-m``, ``--cfg``, ``--help``, ...) go through Hydra's app."""
+    before validation); flags (``-m``, ``--cfg``, ``--help``, ...) go through Hydra's app,
+    after :func:`precheck`."""
     args = sys.argv[1:]
     if _plain_run(args):
         sys.exit(run_plain(args))
+    code = precheck(args)
+    if code:
+        sys.exit(code)
     hydra_main()

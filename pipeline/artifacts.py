@@ -24,8 +24,19 @@ def _plain(value: Any) -> Any:
     return value
 
 
+def _named(exc: OSError, path: Path) -> OSError:
+    """The error with the file it was writing (a full disk raises from write() without one)."""
+    if exc.filename is None:
+        return type(exc)(exc.errno, exc.strerror, str(path))
+    return exc
+
+
 def write_json(path: Path, data: Mapping[str, Any]) -> None:
-    path.write_text(json.dumps(_plain(data), indent=2, sort_keys=True) + "\n")
+    text = json.dumps(_plain(data), indent=2, sort_keys=True) + "\n"
+    try:
+        Path(path).write_text(text)
+    except OSError as exc:
+        raise _named(exc, path) from None
 
 
 def read_json(path: Path) -> dict[str, Any]:
@@ -39,7 +50,10 @@ def save_arrays(path: Path, arrays: Mapping[str, Any]) -> None:
         if a.dtype == object:
             raise TypeError(f"array {name!r} has dtype object; artifacts hold numbers only")
         clean[name] = a
-    np.savez_compressed(path, **clean)
+    try:
+        np.savez_compressed(path, **clean)
+    except OSError as exc:
+        raise _named(exc, path) from None
 
 
 def load_arrays(path: Path) -> dict[str, np.ndarray]:

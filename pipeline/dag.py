@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import importlib
+import importlib.util
+import re
 import os
 from dataclasses import dataclass
 from graphlib import CycleError, TopologicalSorter
@@ -47,6 +49,15 @@ def check_target(target: str, key: str) -> None:
                           ", ".join(allowed_packages()), target)
     if root.startswith("_") or ".." in target:
         raise ConfigError(key, "a dotted path module.function", target)
+    module = target.rpartition(".")[0]
+    try:
+        # finds the module without running it (its parent packages are the project's own)
+        found = importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        found = False
+    if not found:
+        raise ConfigError(key, f"no module {module!r} (a dotted path module.function inside "
+                          + ", ".join(allowed_packages()) + ")", target)
 
 
 class Dag:
@@ -66,6 +77,10 @@ class Dag:
             if not s.get("enabled", True):
                 continue
             key = f"pipeline.stages.{name}"
+            if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]{0,63}", str(name)):
+                # a stage's name is a folder of the cache
+                raise ConfigError(key, "a stage name is 1-64 letters, digits and _, starting "
+                                  "with a letter", name)
             check_target(s.get("_target_"), f"{key}._target_")
             stages[name] = Stage(name, s["_target_"], tuple(s.get("needs") or ()),
                                  tuple(s.get("reads") or ()), tuple(s.get("summary") or ()))

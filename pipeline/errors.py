@@ -1,6 +1,8 @@
 """Errors the engine reports to the user in one line."""
 from __future__ import annotations
 
+from typing import Any
+
 
 class ConfigError(Exception):
     """Bad input: names the config key and what is allowed.
@@ -15,9 +17,42 @@ class ConfigError(Exception):
         self.got = got
         super().__init__(self.line())
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        # multirun jobs raise this on Dask workers: it must survive pickling with its reason
+        return (type(self), (self.key, self.allowed, self.got))
+
     def line(self) -> str:
         got = "" if self.got is None else f" (got {self.got!r})"
         return f"config error: {self.key}: {self.allowed}{got}"
+
+
+class OutputError(Exception):
+    """A file or directory the run must write cannot be written (missing, not a directory,
+    read-only, no space left). The entry point prints one line naming the path, exit 1."""
+
+    def __init__(self, path: str, problem: str) -> None:
+        self.path = str(path)
+        self.problem = problem
+        super().__init__(self.line())
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.path, self.problem))
+
+    def line(self) -> str:
+        return f"output error: {self.path}: {self.problem}"
+
+    @classmethod
+    def from_os(cls, exc: OSError, fallback: str = "") -> "OutputError":
+        import errno
+
+        path = exc.filename or fallback
+        reasons = {errno.ENOSPC: "no space left on device", errno.EROFS: "read-only file system",
+                   errno.ENOTDIR: "not a directory (a file is in the way)",
+                   errno.ENOENT: "does not exist and cannot be created",
+                   errno.EACCES: "permission denied", errno.EPERM: "operation not permitted",
+                   errno.EEXIST: "exists and is not a directory",
+                   errno.ENAMETOOLONG: "name too long", errno.EDQUOT: "disk quota exceeded"}
+        return cls(str(path), reasons.get(exc.errno or 0, exc.strerror or str(exc)))
 
 
 class StageFailed(Exception):
@@ -31,3 +66,6 @@ class StageFailed(Exception):
         self.reason = reason
         self.metrics = dict(metrics or {})
         super().__init__(reason)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.reason, self.metrics))

@@ -4,10 +4,13 @@ OmegaConf checks the types when the config is composed; the checks beyond types 
 lengths, allowed values, unit quaternions, existing files) are declared here as field metadata
 and enforced by :mod:`pipeline.validate`, so that the rule and the field stay side by side.
 
-Metadata keys: ``gt``/``ge`` (numbers), ``length`` (lists), ``min_items``, ``choices``,
-``unit_quat``, ``nonzero`` (vector), ``numbers`` (a list of numbers), ``file`` (must exist),
-``items`` (checks applied to each element of a list). Every float anywhere in the config
-must be finite.
+Metadata keys: ``gt``/``ge``/``lt``/``le`` (numbers), ``length`` (lists), ``min_items``,
+``choices``, ``pattern`` (strings, with ``pattern_says`` as the message), ``unit_quat``,
+``nonzero`` (vector), ``numbers`` (a list of numbers), ``file`` (must exist), ``items``
+(checks applied to each element of a list), ``values`` (to each value of a mapping),
+``schema`` (an optional node typed Any for composition, checked against this dataclass). Every
+float anywhere in the config must be finite, and no node may carry a key its schema does not
+declare.
 """
 from __future__ import annotations
 
@@ -40,6 +43,11 @@ SHAPE_REQUIRED = {
 }
 
 
+#: a name that becomes part of a path: no separators, no "..", not too long
+NAME_PATTERN = r"(?!\.\.?$)[A-Za-z0-9_.-]{1,64}"
+NAME_SAYS = "1-64 characters of A-Z a-z 0-9 _ . - (it names the run directory)"
+
+
 def spec(default: Any = MISSING, **checks: Any) -> Any:
     """A dataclass field with validation metadata."""
     if isinstance(default, (list, dict)):
@@ -59,8 +67,8 @@ class PoseConfig:
 @dataclass
 class TableConfig:
     #: height of the table plane (world z, m); its normal is +z
-    height: float = 0.0
-    mu: float = spec(0.5, gt=0)
+    height: float = spec()
+    mu: float = spec(gt=0)
 
 
 @dataclass
@@ -104,14 +112,18 @@ class SegmentConfig:
 
 @dataclass
 class TaskConfig:
-    name: str = MISSING
+    #: names the run directory, so it is a plain file name
+    name: str = spec(MISSING, pattern=NAME_PATTERN, pattern_says=NAME_SAYS)
     description: str = ""
     #: time step of the plan (s)
     dt: float = spec(0.05, gt=0)
     gravity: bool = True
     #: hand-object Coulomb friction
     mu: float = spec(0.8, gt=0)
-    table: Optional[TableConfig] = None
+    #: typed Any for composition (OmegaConf cannot merge an override such as
+    #: ``+task.table={height: 0.0, mu: 0.5}`` into a None structured node), checked
+    #: against TableConfig by pipeline.validate
+    table: Any = spec(None, schema=TableConfig)
     start: PoseConfig = field(default_factory=PoseConfig)
     motion: List[SegmentConfig] = spec([], min_items=1)
     #: initial finger contacts, object frame (m); each must lie on the surface
@@ -141,7 +153,7 @@ class ObjectConfig:
     #: overrides the mass from density (the inertia is scaled with it)
     mass: Optional[float] = spec(None, gt=0)
     #: principal moments [Ixx, Iyy, Izz] or a full 3x3 row-major list (object frame, kg m^2)
-    inertia: Optional[List[float]] = spec(None, items={"ge": 0})
+    inertia: Optional[List[float]] = spec(None, numbers=True)
 
 
 @dataclass
@@ -168,7 +180,7 @@ class PipelineConfig:
 @dataclass
 class CacheConfig:
     #: None: <paths.outputs>/cache
-    dir: Optional[str] = None
+    dir: Optional[str] = spec(None, pattern=r".*\S.*", pattern_says="must not be empty")
     #: libraries whose major version enters every cache key
     libraries: List[str] = field(
         default_factory=lambda: ["numpy", "scipy", "cvxpy", "clarabel", "coal", "pin",
@@ -178,7 +190,9 @@ class CacheConfig:
 
 @dataclass
 class PathsConfig:
-    outputs: str = "outputs"
+    #: runs, multirun sweeps and (unless cache.dir says otherwise) the cache live here
+    outputs: str = spec("outputs", pattern=r".*\S.*",
+                        pattern_says="must name a directory (empty is not allowed)")
 
 
 @dataclass

@@ -1,15 +1,21 @@
-"""Validation beyond types, driven by the metadata declared in :mod:`pipeline.schema`.
+"""Validation beyond what composition checks, driven by dataclass schemas.
 
-The first violation raises :class:`~pipeline.errors.ConfigError` naming the dotted key and
-what is allowed. Geometric checks (contacts on the surface) belong to the science and are run
-by the validators that the DAG config names.
+:func:`check_node` walks a plain container against a dataclass: every key must be a field
+(a misspelt key is named with the closest field), every value must have the field's type, and
+the checks declared as field metadata (see :mod:`pipeline.schema`) must hold. The engine
+applies it to its own schema (:class:`pipeline.schema.Config`); the stages apply it to the
+nodes they own (``stage``, ``profile``, ``hand``) through the DAG's validators. The first
+violation raises :class:`~pipeline.errors.ConfigError` naming the dotted key and what is
+allowed. Geometric checks (contacts on the surface) belong to the science.
 """
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
+import re
 import typing
-from typing import Any
+from typing import Any, Iterable, Optional
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -20,6 +26,19 @@ from pipeline.paths import resolve_file
 
 def _is_number(x: Any) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def did_you_mean(name: str, options: Iterable[str]) -> str:
+    """``; did you mean 'x'?`` for the closest option, or nothing."""
+    close = difflib.get_close_matches(str(name), list(options), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def unknown_key(key: str, name: str, options: Iterable[str]) -> ConfigError:
+    options = sorted(str(o) for o in options)
+    hint = did_you_mean(name, options)
+    return ConfigError(key, "unknown key" + hint + ("; allowed: " + ", ".join(options)
+                                                   if options else ""))
 
 
 def check_finite(node: Any, key: str = "") -> None:
@@ -38,11 +57,19 @@ def _check_value(key: str, value: Any, meta: dict) -> None:
     if value is None:
         return
     if "choices" in meta and value not in meta["choices"]:
-        raise ConfigError(key, "allowed: " + ", ".join(meta["choices"]), value)
+        raise ConfigError(key, "allowed: " + ", ".join(map(str, meta["choices"]))
+                          + did_you_mean(value, map(str, meta["choices"])), value)
     if "gt" in meta and _is_number(value) and not value > meta["gt"]:
         raise ConfigError(key, f"must be > {meta['gt']}", value)
     if "ge" in meta and _is_number(value) and not value >= meta["ge"]:
         raise ConfigError(key, f"must be >= {meta['ge']}", value)
+    if "lt" in meta and _is_number(value) and not value < meta["lt"]:
+        raise ConfigError(key, f"must be < {meta['lt']}", value)
+    if "le" in meta and _is_number(value) and not value <= meta["le"]:
+        raise ConfigError(key, f"must be <= {meta['le']}", value)
+    if "pattern" in meta and isinstance(value, str) and not re.fullmatch(meta["pattern"], value):
+        raise ConfigError(key, meta.get("pattern_says", f"must match {meta['pattern']}"),
+                          value if len(value) <= 80 else value[:77] + "...")
     if meta.get("numbers") and not (isinstance(value, list)
                                     and all(_is_number(v) for v in value)):
         raise ConfigError(key, "must be a list of numbers", value)
@@ -63,37 +90,103 @@ def _check_value(key: str, value: Any, meta: dict) -> None:
         if item_meta:
             for i, item in enumerate(value):
                 _check_value(f"{key}[{i}]", item, item_meta)
+    if isinstance(value, dict) and meta.get("values"):
+        for k, item in value.items():
+            _check_value(f"{key}.{k}", item, meta["values"])
     if meta.get("file") and isinstance(value, str):
         if resolve_file(value) is None:
             raise ConfigError(key, "file not found (relative to the working directory or "
                               "conf/object/meshes)", value)
 
 
-def _unwrap(tp: Any) -> Any:
-    """Optional[X] -> X; List[X] stays."""
+def _optional(tp: Any) -> tuple[Any, bool]:
+    """Optional[X] -> (X, True); anything else -> (tp, False)."""
     if typing.get_origin(tp) is typing.Union:
         args = [a for a in typing.get_args(tp) if a is not type(None)]
-        return args[0] if len(args) == 1 else tp
-    return tp
+        if len(args) == 1:
+            return args[0], True
+    return tp, False
 
 
-def check_dataclass(cls: type, value: Any, key: str) -> None:
-    """Apply field metadata of ``cls`` to the plain-container ``value`` recursively."""
-    if value is None or not isinstance(value, dict):
+_TYPE_NAMES = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}
+
+
+def _describe(tp: Any) -> str:
+    if tp in _TYPE_NAMES:
+        return _TYPE_NAMES[tp]
+    origin = typing.get_origin(tp)
+    if origin in (list, typing.List):
+        (inner,) = typing.get_args(tp) or (Any,)
+        return "a list" + ("" if inner is Any else f" of {_describe(inner).split(' ', 1)[-1]}s"
+                           if inner in _TYPE_NAMES else "")
+    if origin in (dict, typing.Dict) or dataclasses.is_dataclass(tp):
+        return "a mapping (key: value)"
+    return str(tp)
+
+
+def check_type(key: str, value: Any, tp: Any) -> None:
+    """``value`` has the type ``tp`` (dataclasses recursively, with their field checks)."""
+    tp, optional = _optional(tp)
+    if tp is Any:
         return
+    if value is None:
+        if optional:
+            return
+        raise ConfigError(key, f"required: {_describe(tp)}")
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ConfigError(key, f"must be {_describe(tp)}", value)
+        check_node(tp, value, key)
+        return
+    origin = typing.get_origin(tp)
+    ok = {float: _is_number, int: lambda v: isinstance(v, int) and not isinstance(v, bool),
+          bool: lambda v: isinstance(v, bool), str: lambda v: isinstance(v, str)}.get(tp)
+    if ok is not None:
+        if not ok(value):
+            raise ConfigError(key, f"must be {_describe(tp)}", value)
+    elif origin in (list, typing.List):
+        if not isinstance(value, list):
+            raise ConfigError(key, f"must be {_describe(tp)}", value)
+        (inner,) = typing.get_args(tp) or (Any,)
+        for i, item in enumerate(value):
+            check_type(f"{key}[{i}]", item, inner)
+    elif origin in (dict, typing.Dict):
+        if not isinstance(value, dict):
+            raise ConfigError(key, f"must be {_describe(tp)}", value)
+        _, inner = typing.get_args(tp) or (str, Any)
+        for k, item in value.items():
+            check_type(f"{key}.{k}", item, inner)
+
+
+def _required(f: dataclasses.Field) -> bool:
+    from omegaconf import MISSING
+
+    return (f.default is dataclasses.MISSING or f.default is MISSING) \
+        and f.default_factory is dataclasses.MISSING  # type: ignore[misc]
+
+
+def check_node(cls: type, value: Any, key: str, *, extra_keys: Iterable[str] = ()) -> None:
+    """``value`` (a plain dict) against the dataclass ``cls``: no unknown keys, every
+    required field present, types, then each field's declared checks."""
+    if not isinstance(value, dict):
+        raise ConfigError(key or "config", "must be a mapping (key: value)", value)
     hints = typing.get_type_hints(cls)
-    for f in dataclasses.fields(cls):
-        sub = f"{key}.{f.name}" if key else f.name
-        v = value.get(f.name)
-        _check_value(sub, v, dict(f.metadata))
-        tp = _unwrap(hints[f.name])
-        if dataclasses.is_dataclass(tp):
-            check_dataclass(tp, v, sub)
-        elif typing.get_origin(tp) in (list, typing.List):
-            (inner,) = typing.get_args(tp) or (None,)
-            if dataclasses.is_dataclass(inner) and isinstance(v, list):
-                for i, item in enumerate(v):
-                    check_dataclass(inner, item, f"{sub}[{i}]")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    allowed = set(fields) | set(extra_keys)
+    for name in value:
+        if name not in allowed:
+            raise unknown_key(f"{key}.{name}" if key else str(name), str(name), allowed)
+    for name, f in fields.items():
+        sub = f"{key}.{name}" if key else name
+        if name not in value:
+            if _required(f):
+                raise ConfigError(sub, f"required: {_describe(_optional(hints[name])[0])}")
+            continue
+        tp = hints[name]
+        if "schema" in f.metadata:
+            tp = Optional[f.metadata["schema"]]
+        check_type(sub, value[name], tp)
+        _check_value(sub, value[name], dict(f.metadata))
 
 
 def check_requirements(container: dict) -> None:
@@ -127,8 +220,6 @@ def validate(cfg: DictConfig) -> dict:
         raise ConfigError(str(key), str(getattr(exc, "msg", exc)).splitlines()[0]) from None
     assert isinstance(container, dict)
     check_finite(container)
-    check_dataclass(schema.Config, container, "")
+    check_node(schema.Config, container, "")
     check_requirements(container)
     return container
-
-

@@ -1,24 +1,175 @@
-"""Checks of the stages' choice-valued parameters before any computation (named in the DAG's
-validators), so that a misspelt option is one line naming the key, not a failed stage."""
+"""Schemas of the nodes the stages own: ``stage`` (weights and solver settings) and
+``profile`` (budgets and size limits), checked before any computation (named in the DAG's
+validators). A misspelt key, a wrong type, a negative count or weight, an empty schedule is
+one line naming the key, not a failed stage or a nonsense result."""
 from __future__ import annotations
 
-from omegaconf import DictConfig
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional
 
-from pipeline.errors import ConfigError
+from omegaconf import DictConfig, OmegaConf
 
-#: (stage, parameter) -> the values allowed
-CHOICES: dict[tuple[str, str], tuple[str, ...]] = {
-    ("synthesis", "on_short"): ("continue", "fail"),
-    ("grasp_quality", "cone"): ("exact", "pyramid"),
-}
+from pipeline.schema import spec
+from pipeline.validate import check_node
+
+#: every term weight: a finite number >= 0 (0 switches the term off)
+WEIGHT = {"ge": 0.0}
 
 
-def check_choices(cfg: DictConfig) -> None:
-    stage = cfg.get("stage") or {}
-    for (name, key), allowed in CHOICES.items():
-        node = stage.get(name)
-        if node is None or key not in node:
-            continue
-        value = node[key]
-        if str(value) not in allowed:
-            raise ConfigError(f"stage.{name}.{key}", "allowed: " + ", ".join(allowed), value)
+def _weights() -> Dict[str, float]:
+    return spec({}, values=WEIGHT)
+
+
+@dataclass
+class ScheduleStep:
+    #: multiplies the physics weights (linMomentum, angMomentum, frictionCone)
+    physics: float = spec(gt=0.0)
+    iterations: int = spec(ge=1)
+    noise: float = spec(0.0, ge=0.0)
+
+
+@dataclass
+class FloatingSolver:
+    ftol: float = spec(gt=0.0)
+    gtol: float = spec(gt=0.0)
+    max_step: float = spec(gt=0.0)
+    curvature_floor: float = spec(gt=0.0)
+
+
+@dataclass
+class WholeHandSolver(FloatingSolver):
+    stall_window: int = spec(0, ge=0)
+    stall_tol: float = spec(0.0, ge=0.0)
+
+
+@dataclass
+class MotionParams:
+    pass
+
+
+@dataclass
+class FloatingParams:
+    weights: Dict[str, float] = _weights()
+    schedule: List[ScheduleStep] = spec([], min_items=1)
+    alpha: float = spec(gt=0.0)
+    eta: float = spec(gt=0.0)
+    eps_f: float = spec(gt=0.0)
+    rot_scale: float = spec(gt=0.0)
+    squeeze: float = spec(ge=0.0)
+    c_keep: float = spec(ge=0.0, lt=1.0)
+    solver: FloatingSolver = field(default_factory=lambda: FloatingSolver(1e-10, 1e-12, 0.5,
+                                                                          1e-4))
+
+
+@dataclass
+class SynthesisParams:
+    weights: Dict[str, float] = _weights()
+    start_joints: int = spec(ge=1)
+    max_joints: int = spec(ge=1)
+    starts: int = spec(ge=1)
+    iterations: int = spec(ge=1)
+    polish_iterations: int = spec(0, ge=0)
+    track_tol: float = spec(gt=0.0)
+    ratio_tol: float = spec(gt=0.0)
+    on_short: str = spec("fail", choices=("continue", "fail"))
+    l_min: float = spec(gt=0.0)
+    tip_radius: float = spec(gt=0.0)
+    link_radius: float = spec(gt=0.0)
+    joint_limit_deg: float = spec(gt=0.0, le=180.0)
+    tau_max: float = spec(gt=0.0)
+    density: float = spec(gt=0.0)
+    eps: float = spec(gt=0.0)
+    lam: float = spec(ge=0.0)
+
+
+@dataclass
+class WholeHandParams:
+    weights: Dict[str, float] = _weights()
+    iterations: int = spec(ge=1)
+    eps: float = spec(gt=0.0)
+    lam: float = spec(ge=0.0)
+    solver: WholeHandSolver = field(default_factory=lambda: WholeHandSolver(1e-10, 1e-12, 2.0,
+                                                                            1e-4))
+
+
+@dataclass
+class GraspQualityParams:
+    #: a friction pyramid needs at least three edges to enclose the normal
+    edges: int = spec(ge=3)
+    exact_tol: float = spec(gt=0.0, lt=1.0)
+    linf_hull: bool = False
+    cone: str = spec("exact", choices=("exact", "pyramid"))
+    max_normal_force: float = spec(gt=0.0)
+
+
+@dataclass
+class StageParams:
+    motion: Optional[MotionParams] = None
+    floating: Optional[FloatingParams] = None
+    synthesis: Optional[SynthesisParams] = None
+    whole_hand: Optional[WholeHandParams] = None
+    grasp_quality: Optional[GraspQualityParams] = None
+
+
+@dataclass
+class MotionBudget:
+    #: multiplies the task's time step
+    dt_scale: float = spec(gt=0.0)
+
+
+@dataclass
+class IterationBudget:
+    iteration_scale: float = spec(gt=0.0)
+
+
+@dataclass
+class SynthesisBudget(IterationBudget):
+    keyframes: int = spec(2, ge=2)
+
+
+@dataclass
+class GraspQualityBudget:
+    stride: int = spec(ge=1)
+    exact_every: int = spec(ge=1)
+
+
+@dataclass
+class Limits:
+    """Sizes refused before anything runs, so that a typo in a time step is one line rather
+    than minutes of work ending in MemoryError."""
+
+    #: frames of one plan (the motion's duration over its time step, plus one)
+    max_frames: int = spec(5000, ge=2)
+    #: variables of one trajectory solve (frames times variables per frame)
+    max_variables: int = spec(1_000_000, ge=1)
+
+
+@dataclass
+class ProfileParams:
+    name: str = ""
+    motion: Optional[MotionBudget] = None
+    floating: Optional[IterationBudget] = None
+    synthesis: Optional[SynthesisBudget] = None
+    whole_hand: Optional[IterationBudget] = None
+    grasp_quality: Optional[GraspQualityBudget] = None
+    limits: Limits = field(default_factory=Limits)
+
+
+def limits(cfg: DictConfig) -> Limits:
+    node = OmegaConf.to_container(cfg.profile, resolve=True).get("limits") or {}
+    return Limits(**node)
+
+
+def check_params(cfg: DictConfig) -> None:
+    """``stage`` and ``profile`` against their schemas, and across fields."""
+    stage = OmegaConf.to_container(cfg.stage, resolve=True) if "stage" in cfg else {}
+    profile = OmegaConf.to_container(cfg.profile, resolve=True) if "profile" in cfg else {}
+    check_node(StageParams, stage or {}, "stage")
+    check_node(ProfileParams, profile or {}, "profile")
+    syn = (stage or {}).get("synthesis") or {}
+    if "start_joints" in syn and syn["max_joints"] < syn["start_joints"]:
+        from pipeline.errors import ConfigError
+
+        raise ConfigError("stage.synthesis.max_joints",
+                          f"must be >= stage.synthesis.start_joints ({syn['start_joints']})",
+                          syn["max_joints"])

@@ -37,5 +37,7 @@ stages:
     summary: [epsilon_min, frames_without_force_closure, worst_margin, peak_torque_ratio]
 validators:
   - stages.tasks.validate.check_task
+  - stages.tasks.validate.check_inertia
   - stages.hands.validate.check_hand
-  - stages.params.check_choices
+  - stages.params.check_params
+  - stages.tasks.validate.check_size

@@ -17,3 +17,7 @@ grasp_quality:
   # every exact_every-th analysed frame (and the last)
   stride: 1
   exact_every: 1
+# sizes refused before anything runs (a plan's frames; variables of one trajectory solve)
+limits:
+  max_frames: 5000
+  max_variables: 1000000

@@ -44,3 +44,78 @@ def check_task(cfg: DictConfig) -> None:
             if low < -SURFACE_TOL:
                 raise ConfigError("task.start.pos", "environment contacts start "
                                   f"{-low * 1e3:.2f} mm below the table", task["start"]["pos"])
+
+
+def check_inertia(cfg: DictConfig) -> None:
+    """A given inertia is a rigid body's: symmetric, positive definite, and its principal
+    moments obey the triangle inequality (I1 + I2 >= I3 for every ordering)."""
+    inertia = OmegaConf.to_container(cfg.object, resolve=True).get("inertia")
+    if inertia is None:
+        return
+    a = np.asarray(inertia, dtype=float)
+    if a.size == 3:
+        moments = a
+    else:
+        m = a.reshape(3, 3)
+        scale = max(float(np.abs(m).max()), 1e-300)
+        if np.abs(m - m.T).max() > 1e-9 * scale:
+            raise ConfigError("object.inertia", "a 3x3 inertia must be symmetric "
+                              "(row-major, object frame, kg m^2)", inertia)
+        moments = np.linalg.eigvalsh(m)
+    if np.any(moments <= 0):
+        raise ConfigError("object.inertia", "must be positive definite (every principal "
+                          f"moment > 0; they are {np.array2string(moments, precision=4)})",
+                          inertia)
+    s = np.sort(moments)
+    if s[0] + s[1] < s[2] * (1 - 1e-9):
+        raise ConfigError("object.inertia", "principal moments must satisfy the triangle "
+                          f"inequality I1 + I2 >= I3 (they are {np.array2string(s, precision=4)})",
+                          inertia)
+
+
+def frames_of(task: dict, dt: float) -> int:
+    """Frames of the motion at time step ``dt`` (as :func:`stages.tasks.motion.expand`)."""
+    return 1 + sum(max(1, int(round(float(seg["duration"]) / dt))) for seg in task["motion"])
+
+
+def check_size(cfg: DictConfig) -> None:
+    """The plan's size within ``profile.limits`` and a time step no longer than the shortest
+    segment, checked before anything runs."""
+    from stages.params import limits
+
+    lim = limits(cfg)
+    task = OmegaConf.to_container(cfg.task, resolve=True)
+    profile = OmegaConf.to_container(cfg.profile, resolve=True)
+    scale = float((profile.get("motion") or {}).get("dt_scale", 1.0))
+    dt = float(task["dt"]) * scale
+    shortest = min(float(seg["duration"]) for seg in task["motion"])
+    where = "task.dt" + (f" x profile.motion.dt_scale {scale:g}" if scale != 1.0 else "")
+    if dt > shortest * (1 + 1e-9):
+        raise ConfigError("task.dt", f"the time step ({where} = {dt:g} s) must be no longer "
+                          f"than the shortest motion segment ({shortest:g} s)", task["dt"])
+    total = sum(float(seg["duration"]) for seg in task["motion"])
+    if total / dt + 1 > 10 * lim.max_frames:  # before counting segment by segment
+        frames = int(total / dt) + 1
+    else:
+        frames = frames_of(task, dt)
+    if frames > lim.max_frames:
+        raise ConfigError("task.dt", f"the motion ({total:g} s at {where} = {dt:g} s) has "
+                          f"{frames} frames; at most profile.limits.max_frames = "
+                          f"{lim.max_frames}", task["dt"])
+    hand = OmegaConf.to_container(cfg.hand, resolve=True) if cfg.get("hand") else {}
+    n_hand = len(task.get("contacts") or [])
+    n_env = len(task.get("environment_contacts") or [])
+    if hand.get("kind") == "reference":
+        if hand.get("builder") == "dh":
+            nq = 5 * len(hand.get("digits") or {})
+        else:
+            nq = sum(len(f.get("axes") or []) for f in hand.get("fingers") or [])
+    else:
+        syn = (OmegaConf.to_container(cfg.stage, resolve=True).get("synthesis") or {})
+        nq = n_hand * int(syn.get("max_joints", 5))
+    # object pose, and per contact a force, a position and its contact invariant
+    per_frame = 7 + 7 * (n_hand + n_env) + nq
+    if frames * per_frame > lim.max_variables:
+        raise ConfigError("task.contacts", f"{frames} frames x about {per_frame} variables "
+                          f"per frame = {frames * per_frame} variables in one solve; at most "
+                          f"profile.limits.max_variables = {lim.max_variables}", n_hand)
