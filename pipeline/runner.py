@@ -8,6 +8,7 @@ import sys
 import time
 import traceback
 import uuid
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -189,6 +190,13 @@ def _compute(stage: Stage, fn: Callable, ctx: StageContext) -> tuple[dict, str |
 
 
 def run_pipeline(cfg: DictConfig, prepared: tuple | None = None) -> RunResult:
+    # every entry this run loads or writes stays held until the run ends, so that a prune
+    # meanwhile cannot remove an upstream that a later stage still reads
+    with ExitStack() as held:
+        return _run_pipeline(cfg, prepared, held)
+
+
+def _run_pipeline(cfg: DictConfig, prepared: tuple | None, held: ExitStack) -> RunResult:
     container, dag, selected, force = prepared or prepare(cfg)
     libraries = tuple(container["cache"]["libraries"])
     outputs = Path(container["paths"]["outputs"]).expanduser().resolve()
@@ -225,6 +233,7 @@ def run_pipeline(cfg: DictConfig, prepared: tuple | None = None) -> RunResult:
         key, key_inputs = stage_key(stage, container, {n: keys[n] for n in stage.needs},
                                     libraries)
         keys[name] = key
+        held.enter_context(cache.hold(key))  # before the lookup: no window for a prune
         entry, note = (None, None) if name in force else cache.load(name, key)
         if note:
             print(note, flush=True)

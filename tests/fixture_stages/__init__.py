@@ -3,7 +3,9 @@
 a -> b -> c, each reading one value under ``stage.``; every computation appends a line to the
 file named by FIXTURE_LOG, so tests count computations across processes. FIXTURE_SLEEP=<stage>
 makes that stage write half an artifact, touch FIXTURE_MARK and sleep (to be killed);
-FIXTURE_DELAY=<stage> makes it take two seconds (to overlap two processes). ``stage.fail``
+FIXTURE_DELAY=<stage> makes it take two seconds (to overlap two processes). FIXTURE_WAIT=<stage>
+makes that stage touch FIXTURE_MARK and wait for the file FIXTURE_GO before it reads its inputs
+(to act on the cache while it computes). ``stage.fail``
 names a stage that fails, ``stage.short`` one whose result is usable but short of its bar.
 """
 from __future__ import annotations
@@ -25,8 +27,18 @@ def _note(name: str) -> None:
             fh.write(f"computed {name} pid={os.getpid()}\n")
 
 
+def _wait_for_go() -> None:
+    Path(os.environ["FIXTURE_MARK"]).write_text("waiting")
+    go = Path(os.environ["FIXTURE_GO"])
+    deadline = time.time() + 60
+    while not go.exists() and time.time() < deadline:
+        time.sleep(0.02)
+
+
 def _stage(name: str, ctx: Any) -> dict:
     _note(name)
+    if os.environ.get("FIXTURE_WAIT") == name:
+        _wait_for_go()
     value = float(ctx.cfg.stage[name])
     upstream = sum(float(e.arrays()["value"]) for e in ctx.inputs.values())
     if os.environ.get("FIXTURE_DELAY") == name:
