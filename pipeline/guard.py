@@ -82,6 +82,8 @@ def check_sources(config_name: str, overrides: Sequence[str]) -> None:
     from hydra.core.global_hydra import GlobalHydra
     from omegaconf import OmegaConf
 
+    from pipeline import schema  # noqa: F401  (registers the structured config it names)
+
     loader = GlobalHydra.instance().config_loader()
     parsed, repo = loader._parse_overrides_and_create_caching_repo(  # type: ignore[attr-defined]
         config_name, list(overrides))

@@ -1,7 +1,9 @@
 """Run the DAG for one composed config: validate, key, look up or compute, record the run."""
 from __future__ import annotations
 
+import errno
 import importlib
+import json
 import os
 import shutil
 import sys
@@ -19,7 +21,7 @@ from pipeline import digest
 from pipeline.artifacts import read_json, save_arrays, write_json
 from pipeline.cache import Cache, Entry
 from pipeline.dag import Dag, Stage, check_target
-from pipeline.errors import ConfigError, StageFailed
+from pipeline.errors import ConfigError, OutputError, StageFailed
 from pipeline.validate import validate
 
 
@@ -168,19 +170,33 @@ def one_blas_thread() -> Any:
     return threadpool_limits(limits=1, user_api="blas")
 
 
-def _compute(stage: Stage, fn: Callable, ctx: StageContext) -> tuple[dict, str | None]:
-    """Run the stage; returns its metrics and None, or metrics and the failure reason."""
+def _error(ctx: StageContext, exc: BaseException) -> tuple[dict, str]:
     try:
+        (ctx.out / "traceback.txt").write_text(traceback.format_exc())
+    except OSError:
+        pass  # a full disk: the reason still reaches the run's record
+    return {"status": "error", "converged": False}, f"{type(exc).__name__}: {exc}"
+
+
+def _compute(stage: Stage, fn: Callable | None, ctx: StageContext) -> tuple[dict, str | None]:
+    """Run the stage (``fn`` None: import its callable first); returns its metrics and None,
+    or metrics and the failure reason."""
+    try:
+        if fn is None:
+            fn = stage.load()
         with one_blas_thread():
             metrics = fn(ctx) or {}
+    except OSError as exc:  # the stage's own files on a full disk or a read-only cache
+        if exc.errno not in (errno.ENOSPC, errno.EROFS, errno.EDQUOT):
+            return _error(ctx, exc)
+        return {"status": "error", "converged": False}, OutputError.from_os(exc).line()
     except StageFailed as exc:
         metrics = dict(exc.metrics)
         metrics.setdefault("status", "failed")
         metrics.setdefault("converged", False)
         return metrics, exc.reason
     except Exception as exc:  # a bug or a library error: keep the traceback for the user
-        (ctx.out / "traceback.txt").write_text(traceback.format_exc())
-        return {"status": "error", "converged": False}, f"{type(exc).__name__}: {exc}"
+        return _error(ctx, exc)
     metrics = dict(metrics)
     metrics.setdefault("status", "ok")
     metrics.setdefault("converged", True)
@@ -196,29 +212,65 @@ def run_pipeline(cfg: DictConfig, prepared: tuple | None = None) -> RunResult:
         return _run_pipeline(cfg, prepared, held)
 
 
+def _inside(path: Path, root: Path, key: str) -> Path:
+    """``path`` resolved; a path that would leave ``root`` is bad input naming ``key``."""
+    resolved, base = path.resolve(), root.resolve()
+    if not resolved.is_relative_to(base):
+        raise ConfigError(key, f"resolves to {resolved}, outside {base}")
+    return resolved
+
+
+def _create(path: Path, what: str) -> None:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{path} ({what})", OutputError.from_os(exc).problem) from None
+
+
 def _run_pipeline(cfg: DictConfig, prepared: tuple | None, held: ExitStack) -> RunResult:
     container, dag, selected, force = prepared or prepare(cfg)
     libraries = tuple(container["cache"]["libraries"])
     outputs = Path(container["paths"]["outputs"]).expanduser().resolve()
     cache = Cache(Path(container["cache"]["dir"]).expanduser().resolve()
                   if container["cache"].get("dir") else outputs / "cache")
-    run_dir = _run_dir(container)
-    run_dir.mkdir(parents=True)
-    (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(container)))
+    run_dir = _inside(_run_dir(container), outputs / "runs", "task.name")
+    for name in selected:  # stage names are folders of the cache
+        _inside(cache.entry_dir(name, "0" * 64), cache.root, f"pipeline.stages.{name}")
+    _create(outputs, "paths.outputs")
+    _create(cache.root, "cache.dir")
+    try:
+        run_dir.mkdir(parents=True)
+        (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(container)))
+    except OSError as exc:
+        raise OutputError(f"{run_dir} (the run directory)",
+                          OutputError.from_os(exc).problem) from None
     progress = bool(container.get("progress", True)) and sys.stdout.isatty()
     records: dict[str, StageRecord] = {}
     keys: dict[str, str] = {}
     entries: dict[str, Entry] = {}
+    unwritten: list[dict] = []
 
     def manifest() -> None:
-        write_json(run_dir / "manifest.json", {
+        """Rewritten after every stage: a run killed midway says ``complete: false``."""
+        complete = len(records) == len(selected)
+        data = {
             "run_dir": str(run_dir), "cache": str(cache.root), "selected": selected,
-            "ok": all(r.state in ("computed", "cached") for r in records.values()),
+            "complete": complete,
+            "ok": complete and all(r.state in ("computed", "cached") for r in records.values()),
             "stages": {n: {"key": r.key, "state": r.state, "status": r.status,
                            "seconds": r.seconds, "path": r.path, "reason": r.reason}
                        for n, r in records.items()},
-        })
+        }
+        try:
+            write_json(run_dir / "manifest.json", data)
+            unwritten.clear()
+        except OSError as exc:
+            if not unwritten:
+                print(OutputError.from_os(exc, str(run_dir / "manifest.json")).line(),
+                      file=sys.stderr, flush=True)
+            unwritten[:] = [data]
 
+    manifest()
     for name in selected:
         stage = dag.stages[name]
         t0 = time.perf_counter()
@@ -233,22 +285,29 @@ def _run_pipeline(cfg: DictConfig, prepared: tuple | None, held: ExitStack) -> R
         key, key_inputs = stage_key(stage, container, {n: keys[n] for n in stage.needs},
                                     libraries)
         keys[name] = key
-        held.enter_context(cache.hold(key))  # before the lookup: no window for a prune
-        entry, note = (None, None) if name in force else cache.load(name, key)
-        if note:
-            print(note, flush=True)
         state = "cached"
         reason = ""
-        if entry is None:
-            with cache.lock(key):
-                if name not in force:
-                    entry, note = cache.load(name, key)  # computed meanwhile by another job
-                    if note:
-                        print(note, flush=True)
-                if entry is None:
-                    state = "computed"
-                    entry, reason = _compute_entry(stage, key, key_inputs, container,
-                                                   entries, cache, run_dir, progress)
+        try:
+            held.enter_context(cache.hold(key))  # before the lookup: no window for a prune
+            entry, note = (None, None) if name in force else cache.load(name, key)
+        except OSError as exc:
+            entry, note = None, None
+            reason = OutputError.from_os(exc, str(cache.root)).line()
+        if note:
+            print(note, flush=True)
+        if entry is None and not reason:
+            try:
+                with cache.lock(key):
+                    if name not in force:
+                        entry, note = cache.load(name, key)  # computed meanwhile by another
+                        if note:
+                            print(note, flush=True)
+                    if entry is None:
+                        state = "computed"
+                        entry, reason = _compute_entry(stage, key, key_inputs, container,
+                                                       entries, cache, run_dir, progress)
+            except OSError as exc:  # the cache cannot be written (read-only, full)
+                entry, reason = None, OutputError.from_os(exc, str(cache.root)).line()
         seconds = time.perf_counter() - t0
         if entry is None:
             rec = StageRecord(name, "failed", key=key, status="failed", seconds=seconds,
@@ -264,18 +323,23 @@ def _run_pipeline(cfg: DictConfig, prepared: tuple | None, held: ExitStack) -> R
             rec = StageRecord(name, state, key=key, status=str(metrics.get("status", "")),
                               seconds=seconds, path=str(entry.path), metrics=metrics)
             link = run_dir / name
-            if not link.exists():
-                os.symlink(entry.path, link, target_is_directory=True)
+            try:
+                if not link.exists():
+                    os.symlink(entry.path, link, target_is_directory=True)
+            except OSError as exc:
+                print(OutputError.from_os(exc, str(link)).line(), file=sys.stderr, flush=True)
         records[name] = rec
         _print_line(rec, stage)
         manifest()
+    if unwritten:  # the record could not be written: nothing is lost, it is printed
+        print("manifest: " + json.dumps(unwritten[0], sort_keys=True), file=sys.stderr,
+              flush=True)
     return RunResult(run_dir, records)
 
 
 def _compute_entry(stage: Stage, key: str, key_inputs: dict, container: dict,
                    entries: dict[str, Entry], cache: Cache, run_dir: Path,
                    progress: bool) -> tuple[Entry | None, str]:
-    fn = stage.load()
     tmp = cache.new_tmp(stage.name, key)
     node_cfg = OmegaConf.create(_select_nodes(container, stage.reads))
     OmegaConf.set_readonly(node_cfg, True)
@@ -283,25 +347,43 @@ def _compute_entry(stage: Stage, key: str, key_inputs: dict, container: dict,
                        progress=progress)
     t0 = time.perf_counter()
     wall0 = time.time()
-    metrics, reason = _compute(stage, fn, ctx)
+    metrics, reason = _compute(stage, None, ctx)
     seconds = time.perf_counter() - t0
     metrics.setdefault("seconds", seconds)
-    write_json(tmp / "metrics.json", metrics)
     task = container.get("task")
-    write_json(tmp / "meta.json", {
-        **ctx.meta,
-        "stage": stage.name, "key": key, "key_inputs": key_inputs,
-        "code_files": [str(p) for p in digest.code_files(stage.module)],
-        "library_versions": digest.library_versions(tuple(container["cache"]["libraries"])),
-        "task": task.get("name") if isinstance(task, dict) else None,
-        "seconds": seconds, "created": wall0, "python": sys.version.split()[0],
-    })
-    if reason is not None:
-        dest = run_dir / "failed" / stage.name
+    try:
+        write_json(tmp / "metrics.json", metrics)
+        write_json(tmp / "meta.json", {
+            **ctx.meta,
+            "stage": stage.name, "key": key, "key_inputs": key_inputs,
+            "code_files": [str(p) for p in digest.code_files(stage.module)],
+            "library_versions": digest.library_versions(tuple(container["cache"]["libraries"])),
+            "task": task.get("name") if isinstance(task, dict) else None,
+            "seconds": seconds, "created": wall0, "python": sys.version.split()[0],
+        })
+    except OSError as exc:
+        reason = OutputError.from_os(exc).line()
+        print(f"{stage.name}: metrics: " + json.dumps(metrics, sort_keys=True, default=str),
+              file=sys.stderr, flush=True)
+    if reason is None:
+        try:
+            return cache.commit(tmp, stage.name, key), ""
+        except OSError as exc:
+            reason = OutputError.from_os(exc).line()
+    _keep_failed(tmp, run_dir / "failed" / stage.name)
+    return None, reason
+
+
+def _keep_failed(tmp: Path, dest: Path) -> None:
+    """A failed stage's directory goes to the run for inspection (a rename on the same file
+    system, so it needs no space); where even that fails it is removed, not left half."""
+    try:
         dest.parent.mkdir(parents=True, exist_ok=True)
         shutil.move(str(tmp), str(dest))
-        return None, reason
-    return cache.commit(tmp, stage.name, key), ""
+    except OSError as exc:
+        print(OutputError.from_os(exc, str(dest)).line() + " (failed stage not kept)",
+              file=sys.stderr, flush=True)
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 __all__ = ["ConfigError", "RunResult", "StageContext", "prepare", "run_pipeline", "stage_key"]

@@ -2,9 +2,13 @@
 written."""
 from __future__ import annotations
 
+import pickle
+import subprocess
+from pathlib import Path
+
 import pytest
 
-from tests.conftest import run_pipeline_cli
+from tests.conftest import REPO, env_with, pipeline_args, run_pipeline_cli
 
 CASES = [
     (["task=nope"], "task"),
@@ -27,6 +31,44 @@ CASES = [
     (["hand.kind=robotic"], "hand.kind"),
     (["stage.synthesis.on_short=maybe"], "stage.synthesis.on_short"),
     (["stage.grasp_quality.cone=round"], "stage.grasp_quality.cone"),
+    # stage and profile nodes have schemas: types, ranges, non-empty schedules
+    (["profile.motion.dt_scale=-2"], "profile.motion.dt_scale"),
+    (["profile.motion.dt_scale=0"], "profile.motion.dt_scale"),
+    (["profile.motion.dt_scale=abc"], "profile.motion.dt_scale"),
+    (["stage.floating.schedule=[]"], "stage.floating.schedule"),
+    (["stage.floating.schedule.0.iterations=-5"], "stage.floating.schedule[0].iterations"),
+    (["stage.floating.weights.task=heavy"], "stage.floating.weights.task"),
+    (["stage.grasp_quality.edges=0"], "stage.grasp_quality.edges"),
+    (["stage.grasp_quality.max_normal_force=-1"], "stage.grasp_quality.max_normal_force"),
+    (["stage.synthesis.max_joints=0"], "stage.synthesis.max_joints"),
+    (["stage.floating.weights.tassk=1.0"], "stage.floating.weights.tassk: unknown key; did "
+                                          "you mean 'task'?"),
+    # a rigid body's inertia; a finger for every hand contact
+    (["object.inertia=[0,0,0]"], "object.inertia: must be positive definite"),
+    (["object.inertia=[1,2,0,0,1,0,0,0,1]"], "object.inertia: a 3x3 inertia must be symmetric"),
+    (["object.inertia=[1,0,0,0,1,0,0,0,-1]"], "object.inertia: must be positive definite"),
+    (["object.inertia=[1,1,3]"], "object.inertia: principal moments must satisfy"),
+    (["hand=dlr2", "hand.fingers=[]"], "hand.fingers"),
+    (["hand=dlr2", "hand.fingers.0.tip_radius=-0.01"], "hand.fingers[0].tip_radius"),
+    # unknown keys, with + too
+    (["+colour=red"], "colour: unknown key"),
+    (["+task.colour=red"], "task.colour: unknown key"),
+    (["task.mmu=0.3"], "task.mmu: unknown key; did you mean 'mu'?"),
+    (["task=vertcal_flip"], "task: allowed: ball_rotate"),
+    # lines that keep the key
+    (["+task.table={height: 0.0, mu: 0.0}"], "task.table.mu: must be > 0"),
+    (["task.motion=[{type: hold, duration: 1.0}, {type: hold, duration: 1.0, speed: 2}]"],
+     "task.motion[1].speed: unknown key"),
+    (["pipeline.stages.motion._target_=stages.nosuch.run"], "pipeline.stages.motion._target_: "
+                                                            "no module 'stages.nosuch'"),
+    # sizes checked before anything runs
+    (["task.dt=1e-7"], "task.dt: the motion (3.25 s at task.dt = 1e-07 s) has 32500001 frames"),
+    (["task.motion.0.duration=1e5"], "task.dt: the motion (100000 s"),
+    (["task.dt=1e9"], "task.dt: the time step"),
+    # paths
+    (["task.name=x/../../../../escaped"], "task.name"),
+    (["task.name=" + "a" * 300], "task.name"),
+    (["paths.outputs="], "paths.outputs"),
 ]
 
 
@@ -40,3 +82,81 @@ def test_bad_input_exits_2_with_one_line(tmp_path, overrides, key):
     assert lines[0].startswith(f"config error: {key}"), lines[0]
     assert "Traceback" not in res.stderr and res.stdout == ""
     assert not outputs.exists()  # no cache, no run directory
+
+
+#: task files with a bad type, an unknown key, and a YAML syntax error
+TASK_FILES = {
+    "bad_types": "task:\n  name: bad_types\n  dt: fast\n",
+    "bad_key": "task:\n  name: bad_key\n  mu_table: 0.3\n",
+    "bad_yaml": "task:\n  name: bad_yaml\n  motion: [{type: hold, duration: 1.0}\n"
+                "  contacts: [[0.05, 0, 0]]\n",
+}
+FILE_CASES = [
+    ("bad_types", "config error: task.dt: must be a number (got 'fast') (in task/bad_types)"),
+    ("bad_key", "config error: task.mu_table: unknown key; did you mean 'table'? "
+                "(in task/bad_key)"),
+    ("bad_yaml", "config error: {dir}/task/bad_yaml.yaml, line 8, column 3: YAML syntax"),
+]
+
+
+@pytest.mark.parametrize("name,line", FILE_CASES, ids=[c[0] for c in FILE_CASES])
+def test_errors_in_a_task_file_name_the_key_and_the_file(tmp_path, name, line):
+    conf = tmp_path / "conf"
+    (conf / "task").mkdir(parents=True)
+    header = "# @package _global_\ndefaults:\n  - /task/vertical_flip\n  - _self_\n"
+    (conf / "task" / f"{name}.yaml").write_text(header + TASK_FILES[name])
+    outputs = tmp_path / "outputs"
+    res = run_pipeline_cli(outputs, f"hydra.searchpath=[file://{conf}]", f"task={name}",
+                           fixture=False)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    (got,) = res.stderr.strip().splitlines()
+    assert got.startswith(line.format(dir=conf)), got
+    assert not outputs.exists()
+
+
+MULTIRUN_CASES = [
+    (["task.mu=0.8,-1"], {1: "task.mu: must be > 0"}),
+    (["task=vertical_flip,nope"], {1: "task: allowed: ball_rotate"}),
+    (["task.dt=abc,0.05"], {0: "task.dt: must be a number (got 'abc')"}),
+    (["task.mu=0.8,0.9", "stage.grasp_quality.edges=2,8"],
+     {0: "stage.grasp_quality.edges", 2: "stage.grasp_quality.edges"}),
+]
+
+
+@pytest.mark.parametrize("overrides,bad", MULTIRUN_CASES, ids=[c[0][0] for c in MULTIRUN_CASES])
+def test_a_multirun_with_bad_jobs_launches_none(tmp_path, overrides, bad):
+    outputs = tmp_path / "outputs"
+    res = subprocess.run(pipeline_args(outputs, *overrides, "until=motion", fixture=False,
+                                       flags=("-m",)),
+                         cwd=REPO, env=env_with(), capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    lines = res.stderr.strip().splitlines()
+    assert "Traceback" not in res.stderr
+    assert len(lines) == len(bad) + 1, lines  # one line per bad job, then the count
+    for line, (job, key) in zip(lines, sorted(bad.items())):
+        assert line.startswith(f"job #{job} (") and f": config error: {key}" in line, line
+    assert lines[-1].endswith("none was launched")
+    assert not outputs.exists()
+
+
+def test_errors_survive_pickling_to_and_from_dask_workers():
+    from pipeline.errors import ConfigError, OutputError, StageFailed
+
+    err = pickle.loads(pickle.dumps(ConfigError("task.mu", "must be > 0", -1.0)))
+    assert err.line() == "config error: task.mu: must be > 0 (got -1.0)"
+    out = pickle.loads(pickle.dumps(OutputError("/x", "no space left on device")))
+    assert out.line() == "output error: /x: no space left on device"
+    failed = pickle.loads(pickle.dumps(StageFailed("did not converge", {"cost": 1.0})))
+    assert failed.reason == "did not converge" and failed.metrics == {"cost": 1.0}
+
+
+def test_every_catalogue_task_passes_the_new_checks():
+    """The schemas refuse nothing the catalogue uses, on every hand that has enough fingers."""
+    from pipeline.app import compose_config
+    from pipeline.regress import catalogue
+    from pipeline.runner import prepare
+
+    for task in catalogue():
+        prepare(compose_config([f"task={task}", "profile=ci"]))
+    for hand in ("karlsruhe", "dlr2", "human"):
+        prepare(compose_config(["task=vertical_flip", f"hand={hand}"]))
