@@ -2,9 +2,13 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
+import time
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Iterator
 
 import pytest
 
@@ -34,6 +38,27 @@ def run_pipeline_cli(outputs: Path, *args: str, fixture: bool = True, env: dict 
     return subprocess.run(pipeline_args(outputs, *args, fixture=fixture), cwd=REPO,
                           env=env or env_with(), capture_output=True, text=True,
                           timeout=timeout)
+
+
+@contextmanager
+def started(outputs: Path, env: dict, mark: Path, *args: str,
+            timeout: float = 60) -> Iterator[subprocess.Popen]:
+    """A fixture-DAG run in its own process group, yielded once its stage has written
+    ``mark``; killed (SIGKILL, the whole group) on the way out if it is still running."""
+    proc = subprocess.Popen(pipeline_args(outputs, *args), cwd=REPO, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    try:
+        deadline = time.time() + timeout
+        while not mark.exists():
+            assert proc.poll() is None, proc.communicate()
+            assert time.time() < deadline, "the stage never reached its mark"
+            time.sleep(0.02)
+        yield proc
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=30)
 
 
 def stage_states(stdout: str) -> dict[str, str]:

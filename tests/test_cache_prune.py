@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
 import threading
@@ -16,7 +15,7 @@ import pytest
 from pipeline import runner
 from pipeline.app import compose_config
 from pipeline.cache import Cache
-from tests.conftest import REPO, TEST_CONF, env_with, pipeline_args, stage_states
+from tests.conftest import REPO, TEST_CONF, env_with, stage_states, started
 
 DAY = 86400.0
 
@@ -118,16 +117,8 @@ def test_prune_removes_only_entries_and_lists_the_rest(tmp_path):
 def test_prune_during_a_run_keeps_the_entries_it_uses(outputs, tmp_path):
     mark, go = tmp_path / "b-started", tmp_path / "go"
     env = env_with(FIXTURE_WAIT="b", FIXTURE_MARK=str(mark), FIXTURE_GO=str(go))
-    proc = subprocess.Popen(pipeline_args(outputs), cwd=REPO, env=env, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True)
     cache = outputs / "cache"
-    try:
-        deadline = time.time() + 60
-        while not mark.exists():  # a is committed, b computes and has yet to read a
-            assert proc.poll() is None, proc.communicate()
-            assert time.time() < deadline, "stage b never started"
-            time.sleep(0.02)
+    with started(outputs, env, mark) as proc:  # a is committed, b has yet to read it
         (a_entry,) = (cache / "a").iterdir()
         pr = cache_cli(cache, "prune", "--stage", "a")
         assert pr.returncode == 0, pr.stderr
@@ -135,9 +126,6 @@ def test_prune_during_a_run_keeps_the_entries_it_uses(outputs, tmp_path):
         assert "0 entries removed" in pr.stdout and a_entry.is_dir()
         go.write_text("go")
         out, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 0, err
     assert stage_states(out) == {"a": "computed", "b": "computed", "c": "computed"}
     # the run has ended, so its entries are free to go

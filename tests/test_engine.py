@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import REPO, env_with, pipeline_args, run_pipeline_cli, stage_states
+from tests.conftest import (REPO, env_with, pipeline_args, run_pipeline_cli, stage_states,
+                            started)
 
 
 def computed(log: Path) -> list[str]:
@@ -77,20 +78,8 @@ def test_selection_until_and_stages(outputs):
 def test_sigkill_while_writing_leaves_no_entry(outputs, tmp_path):
     mark = tmp_path / "mark"
     env = env_with(FIXTURE_SLEEP="b", FIXTURE_MARK=str(mark))
-    proc = subprocess.Popen(pipeline_args(outputs), cwd=REPO, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True)
-    try:
-        deadline = time.time() + 60
-        while not mark.exists():
-            assert proc.poll() is None, proc.communicate()
-            assert time.time() < deadline, "stage b never started writing"
-            time.sleep(0.05)
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
+    with started(outputs, env, mark):
+        pass  # b is writing: the group is killed here
     assert len(entries(outputs, "a")) == 1
     assert entries(outputs, "b") == []  # the half-written entry never appeared
     res = run_pipeline_cli(outputs)

@@ -5,16 +5,14 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
-import time
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
 import pytest
 
-from tests.conftest import REPO, env_with, pipeline_args, run_pipeline_cli
+from tests.conftest import env_with, run_pipeline_cli, started
 
 
 @contextmanager
@@ -80,21 +78,8 @@ def test_a_full_disk_names_the_file_and_keeps_or_prints_the_record(tmp_path):
 
 def test_a_killed_run_is_visibly_incomplete(outputs, tmp_path):
     mark = tmp_path / "mark"
-    proc = subprocess.Popen(pipeline_args(outputs), cwd=REPO,
-                            env=env_with(FIXTURE_SLEEP="b", FIXTURE_MARK=str(mark)),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True)
-    try:
-        deadline = time.time() + 60
-        while not mark.exists():
-            assert proc.poll() is None, proc.communicate()
-            assert time.time() < deadline
-            time.sleep(0.05)
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
+    with started(outputs, env_with(FIXTURE_SLEEP="b", FIXTURE_MARK=str(mark)), mark):
+        pass  # b is computing: the run is killed here
     (run,) = (outputs / "runs").iterdir()
     manifest = json.loads((run / "manifest.json").read_text())
     assert manifest["complete"] is False and manifest["ok"] is False
