@@ -48,6 +48,25 @@ def test_local_cluster_sweep(tmp_path):
     assert len(pids) == 2
 
 
+def test_a_worker_lost_mid_sweep_loses_no_job(tmp_path):
+    """The process computing one job's stage b dies (as a killed worker would); Dask runs the
+    job again on a worker that is alive, and the sweep completes with every job correct."""
+    outputs, log, mark = tmp_path / "out", tmp_path / "log", tmp_path / "died"
+    res = _sweep(outputs, env_with(FIXTURE_LOG=str(log), FIXTURE_DIE="b",
+                                   FIXTURE_DIE_MARK=str(mark)),
+                 "hydra.launcher.n_workers=2")
+    assert mark.exists()  # a worker did die
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    runs = sorted((outputs / "runs").iterdir())
+    done = [json.loads((r / "manifest.json").read_text()) for r in runs]
+    ok = [m for m in done if m["ok"]]
+    assert len(ok) == 4  # the dead job's run directory is left incomplete, the rest are ok
+    assert all(m["complete"] is False for m in done if not m["ok"])
+    values = sorted(float(json.loads((Path(m["stages"]["c"]["path"]) / "metrics.json")
+                                     .read_text())["value"]) for m in ok)
+    assert values == [1.0 + b + 3.0 for b in (1.0, 2.0, 3.0, 4.0)]  # a + b + c
+
+
 def test_sweep_on_an_existing_scheduler(tmp_path):
     outputs, log = tmp_path / "out", tmp_path / "log"
     env = env_with(FIXTURE_LOG=str(log), OMP_NUM_THREADS="1")

@@ -5,12 +5,14 @@ file named by FIXTURE_LOG, so tests count computations across processes. FIXTURE
 makes that stage write half an artifact, touch FIXTURE_MARK and sleep (to be killed);
 FIXTURE_DELAY=<stage> makes it take two seconds (to overlap two processes). FIXTURE_WAIT=<stage>
 makes that stage touch FIXTURE_MARK and wait for the file FIXTURE_GO before it reads its inputs
-(to act on the cache while it computes). ``stage.fail``
-names a stage that fails, ``stage.short`` one whose result is usable but short of its bar.
+(to act on the cache while it computes). FIXTURE_DIE=<stage> makes the process computing
+that stage kill itself the first time (while the file FIXTURE_DIE_MARK does not exist yet),
+as a lost Dask worker would. ``stage.fail`` names a stage that fails, ``stage.short`` one whose result is usable but short of its bar.
 """
 from __future__ import annotations
 
 import os
+import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -39,6 +41,15 @@ def _stage(name: str, ctx: Any) -> dict:
     _note(name)
     if os.environ.get("FIXTURE_WAIT") == name:
         _wait_for_go()
+    if os.environ.get("FIXTURE_DIE") == name:
+        mark = Path(os.environ["FIXTURE_DIE_MARK"])
+        try:
+            fd = os.open(mark, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            pass
+        else:
+            os.close(fd)
+            os.kill(os.getpid(), signal.SIGKILL)
     value = float(ctx.cfg.stage[name])
     upstream = sum(float(e.arrays()["value"]) for e in ctx.inputs.values())
     if os.environ.get("FIXTURE_DELAY") == name:
