@@ -1,14 +1,18 @@
 """Hydra launcher that runs multirun jobs on Dask (``hydra/launcher=dask``).
 
-By default a LocalCluster of worker processes, one thread each, scheduler on 127.0.0.1; with
-``hydra.launcher.address=tcp://host:port`` an existing scheduler. Jobs run in parallel, a
-progress bar counts them, failed jobs are reported with their overrides, and the results come
-back in job order. Jobs that share a cached stage compute it once (the stage cache locks per
-key), so the workers must share the cache directory.
+By default a local cluster of worker processes, one thread each, on 127.0.0.1, its comms TLS
+with temporary credentials and no dashboard (``hydra.launcher.dashboard=true`` turns it on, on
+127.0.0.1); with ``hydra.launcher.address=tls://host:port`` (or tcp://, or
+``scheduler_file``) an existing scheduler. Jobs run in parallel, a progress bar counts them,
+failed jobs are reported with their overrides, and the results come back in job order. Jobs
+that share a cached stage compute it once (the stage cache locks per key), so the workers must
+share the cache directory. A scheduler that cannot be reached is one line on stderr and exit
+code 1.
 """
 
 import logging
 import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence
@@ -23,20 +27,33 @@ from omegaconf import DictConfig, open_dict
 
 log = logging.getLogger(__name__)
 
-from pipeline.cluster import THREAD_ENV, dask_client
+from pipeline.cluster import THREAD_ENV, ClusterError, dask_client
 from pipeline.progress import counter
 
 
 @dataclass
 class DaskLauncherConf:
     _target_: str = "hydra_plugins.dask_launcher.dask_launcher.DaskLauncher"
-    #: an existing scheduler (tcp://host:port); None starts a LocalCluster
+    #: an existing scheduler (tls://host:port or tcp://host:port); None starts a local cluster
     address: Optional[str] = None
+    #: or the JSON file an existing scheduler wrote (``dask scheduler --scheduler-file``)
+    scheduler_file: Optional[str] = None
+    #: seconds to reach an existing scheduler and complete its handshake
+    connect_timeout: float = 10.0
+    #: TLS for an existing scheduler (unset: Dask's distributed.comm.tls config)
+    tls_ca_file: Optional[str] = None
+    tls_client_cert: Optional[str] = None
+    tls_client_key: Optional[str] = None
+    #: refuse unencrypted comms (unset: true when a TLS file is given)
+    require_encryption: Optional[bool] = None
     n_workers: int = 2
     threads_per_worker: int = 1
-    #: the LocalCluster's scheduler and workers listen here
+    #: the local cluster's scheduler and workers listen here
     host: str = "127.0.0.1"
-    #: the LocalCluster's dashboard (":0" picks a free port); None turns it off
+    #: the local cluster's dashboard; off, no HTTP server listens at all
+    dashboard: bool = False
+    #: where the dashboard listens ("host:port"; ":0" a free port); without a host 127.0.0.1;
+    #: unset 127.0.0.1:8787
     dashboard_address: Optional[str] = None
     env: Dict[str, str] = field(default_factory=lambda: dict(THREAD_ENV))
     progress: bool = True
@@ -72,14 +89,22 @@ def _execute_job(idx: int, overrides: Sequence[str], hydra_context: HydraContext
 
 
 class DaskLauncher(Launcher):
-    def __init__(self, address: Optional[str] = None, n_workers: int = 2,
+    def __init__(self, address: Optional[str] = None, scheduler_file: Optional[str] = None,
+                 connect_timeout: float = 10.0, tls_ca_file: Optional[str] = None,
+                 tls_client_cert: Optional[str] = None, tls_client_key: Optional[str] = None,
+                 require_encryption: Optional[bool] = None, n_workers: int = 2,
                  threads_per_worker: int = 1, host: str = "127.0.0.1",
-                 dashboard_address: Optional[str] = None, env: Optional[Dict] = None,
-                 progress: bool = True) -> None:
+                 dashboard: bool = False, dashboard_address: Optional[str] = None,
+                 env: Optional[Dict] = None, progress: bool = True) -> None:
         self.address = address
+        self.scheduler_file = scheduler_file
+        self.connect_timeout = float(connect_timeout)
+        self.tls = {"tls_ca_file": tls_ca_file, "tls_client_cert": tls_client_cert,
+                    "tls_client_key": tls_client_key, "require_encryption": require_encryption}
         self.n_workers = n_workers
         self.threads_per_worker = threads_per_worker
         self.host = host
+        self.dashboard = bool(dashboard)
         self.dashboard_address = dashboard_address
         self.env = dict(env or THREAD_ENV)
         self.progress = progress
@@ -100,12 +125,25 @@ class DaskLauncher(Launcher):
         setup_globals()
         sweep_dir = Path(str(self.config.hydra.sweep.dir))
         sweep_dir.mkdir(parents=True, exist_ok=True)
-        where = self.address or f"LocalCluster({self.n_workers} workers on {self.host})"
+        where = (self.address or self.scheduler_file
+                 or f"local cluster ({self.n_workers} workers on {self.host}, TLS)")
         log.info(f"Launching {len(job_overrides)} jobs on Dask: {where}")
+        if self.dashboard_address is not None and not self.dashboard:
+            # dashboard_address alone used to turn the dashboard on
+            log.warning("hydra.launcher.dashboard_address is ignored without "
+                        "hydra.launcher.dashboard=true")
         state = Singleton.get_state()
-        with dask_client(self.address, self.n_workers, self.threads_per_worker, self.host,
-                         self.dashboard_address, self.env) as client:
-            results, errors = self._run(client, job_overrides, initial_job_idx, state)
+        try:
+            with dask_client(self.address, self.n_workers, self.threads_per_worker, self.host,
+                             self.dashboard_address, self.env, dashboard=self.dashboard,
+                             scheduler_file=self.scheduler_file,
+                             connect_timeout=self.connect_timeout, **self.tls) as client:
+                results, errors = self._run(client, job_overrides, initial_job_idx, state)
+        except ClusterError as exc:
+            # Hydra would print an exception with its traceback; SystemExit passes through
+            # its error reporting, so the user sees this line and the exit code only
+            print(f"error: {exc}", file=sys.stderr, flush=True)
+            raise SystemExit(1) from None
         for i, msg in sorted(errors.items()):
             lst = " ".join(filter_overrides(job_overrides[i]))
             first = msg.splitlines()[0] if msg else ""
