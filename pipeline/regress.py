@@ -174,6 +174,30 @@ def parse_args(argv: Sequence[str]) -> tuple[dict[str, Any], list[str]]:
     return opts, rest
 
 
+def _run_all(tasks: Sequence[str], overrides: Sequence[str], address: str | None,
+             workers: int) -> dict[str, dict]:
+    """Every task on the cluster (a local one, or the scheduler at ``address``)."""
+    from distributed import as_completed
+
+    from pipeline.cluster import dask_client
+    from pipeline.progress import counter
+
+    results: dict[str, dict] = {}
+    with dask_client(address, workers) as client:
+        futures = {client.submit(run_task, t, overrides, pure=False, key=f"regress-{t}"): t
+                   for t in tasks}
+        with counter("tasks", len(futures), log=lambda m: print(m, flush=True)) as advance:
+            for fut in as_completed(list(futures)):
+                t = futures[fut]
+                try:
+                    results[t] = fut.result()
+                except Exception as exc:  # the worker died
+                    results[t] = {"task": t, "ok": False, "error": f"worker: {exc}",
+                                  "metrics": {}, "records": {}, "seconds": 0.0, "log": ""}
+                advance(t)
+    return results
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     opts, overrides = parse_args(sys.argv[1:] if argv is None else argv)
     known = catalogue()
@@ -186,27 +210,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from pipeline.cluster import dask_client
-    from pipeline.progress import counter
+    from pipeline.cluster import ClusterError
 
     # a pipe gets the width of a terminal, not rich's 80 columns
     console = Console(stderr=False, width=None if sys.stdout.isatty() else 150)
     t0 = time.perf_counter()
-    results: dict[str, dict] = {}
-    with dask_client(opts["address"], opts["workers"]) as client:
-        futures = {client.submit(run_task, t, overrides, pure=False, key=f"regress-{t}"): t
-                   for t in tasks}
-        from distributed import as_completed
-
-        with counter("tasks", len(futures), log=lambda m: print(m, flush=True)) as advance:
-            for fut in as_completed(list(futures)):
-                t = futures[fut]
-                try:
-                    results[t] = fut.result()
-                except Exception as exc:  # the worker died
-                    results[t] = {"task": t, "ok": False, "error": f"worker: {exc}",
-                                  "metrics": {}, "records": {}, "seconds": 0.0, "log": ""}
-                advance(t)
+    try:
+        results = _run_all(tasks, overrides, opts["address"], opts["workers"])
+    except ClusterError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     base_dir = Path(opts["baselines"])
     shared = shared_spec(base_dir)
     table = Table("task", "stages", "metrics", "seconds", "result", title="regression")
