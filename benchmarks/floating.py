@@ -20,9 +20,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from omegaconf import OmegaConf  # noqa: E402
 
 from pipeline.app import compose_config  # noqa: E402
-from stages.floating.problem import FloatingState  # noqa: E402
-from stages.floating.solve import (bounds, build_model, initial_guess, make_cost,  # noqa: E402
-                                   variable_scale)
+from stages.contact.build import bounds, build_model, variable_scale  # noqa: E402
+from stages.contact.problem import FloatingState  # noqa: E402
+from stages.floating.solve import initial_guess, make_cost  # noqa: E402
 from stages.optim.solver import levenberg_marquardt  # noqa: E402
 from stages.tasks.model import ObjectModel  # noqa: E402
 from stages.tasks.motion import expand  # noqa: E402

@@ -5,15 +5,32 @@ one line naming the key, not a failed stage or a nonsense result."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Tuple
 
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.schema import spec
-from pipeline.validate import check_node
+from pipeline.validate import check_node, unknown_key
+from stages.contact.names import TERMS as CONTACT_TERMS
 
 #: every term weight: a finite number >= 0 (0 switches the term off)
 WEIGHT = {"ge": 0.0}
+
+#: the term names each stage's cost takes a weight for, in the order the cost adds them. The
+#: costs check their weights against their registries of term classes (``TERM_NAMES`` in
+#: stages.floating.solve, stages.synthesis.solve and stages.whole_hand.solve), which need the
+#: numerical libraries; these plain names let a misspelt weight be refused before anything
+#: runs, and the tests hold the two equal.
+WEIGHT_NAMES: Dict[str, Tuple[str, ...]] = {
+    "floating": CONTACT_TERMS,
+    "synthesis": ("eeTarget", "fingerContactDistSurface", "fingerLengthRegularization",
+                  "fingerMinLengthCost", "jointLimits", "fingerAcceleration", "fingerPositions",
+                  "axisNorm", "jacNull", "torque", "collision"),
+    "whole_hand": CONTACT_TERMS + ("ci_finger", "fingertipSurface", "fingerFrictionCone",
+                                   "jacNull", "torque", "fingerAcceleration", "jointLimits",
+                                   "jointAcceleration", "ci_object_slippage",
+                                   "ci_finger_slippage", "collision"),
+}
 
 
 def _weights() -> Dict[str, float]:
@@ -166,6 +183,11 @@ def check_params(cfg: DictConfig) -> None:
     profile = OmegaConf.to_container(cfg.profile, resolve=True) if "profile" in cfg else {}
     check_node(StageParams, stage or {}, "stage")
     check_node(ProfileParams, profile or {}, "profile")
+    for name, known in WEIGHT_NAMES.items():
+        # a weight no term reads would leave the term it was meant for switched off
+        for term in ((stage or {}).get(name) or {}).get("weights") or {}:
+            if term not in known:
+                raise unknown_key(f"stage.{name}.weights.{term}", term, known)
     syn = (stage or {}).get("synthesis") or {}
     if "start_joints" in syn and syn["max_joints"] < syn["start_joints"]:
         from pipeline.errors import ConfigError

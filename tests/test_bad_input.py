@@ -43,6 +43,9 @@ CASES = [
     (["stage.synthesis.max_joints=0"], "stage.synthesis.max_joints"),
     (["stage.floating.weights.tassk=1.0"], "stage.floating.weights.tassk: unknown key; did "
                                           "you mean 'task'?"),
+    # appended with +, a weight for no term composes; the stage check refuses it
+    (["+stage.floating.weights.tassk=1.0"], "stage.floating.weights.tassk: unknown key; did "
+                                           "you mean 'task'?"),
     # a rigid body's inertia; a finger for every hand contact
     (["object.inertia=[0,0,0]"], "object.inertia: must be positive definite"),
     (["object.inertia=[1,2,0,0,1,0,0,0,1]"], "object.inertia: a 3x3 inertia must be symmetric"),

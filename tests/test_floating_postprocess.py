@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from stages.floating.postprocess import postprocess
-from stages.floating.problem import FloatingState
+from stages.contact.postprocess import postprocess
+from stages.contact.problem import FloatingState
 from stages.geometry.shapes import Cylinder
 from tests.test_floating_terms import random_model
 

@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.floating.problem import TERMS, FloatingModel, FloatingState
+from stages.contact.problem import FloatingModel, FloatingState
+from stages.contact.terms import TERMS
 from stages.geometry import so3
 from stages.geometry.shapes import Box, Egg, Sphere
 from stages.optim.cost import check_jacobian

@@ -318,7 +318,7 @@ def test_stage_on_a_whole_hand_plan(catalogue_outputs):
     rel = np.linalg.norm(g["balance_residual"], axis=1) / np.linalg.norm(req, axis=1)
     assert rel[three].max() <= 1e-6
     # the optimal forces' joint torques, recomputed from the hand, within the limits
-    from stages.grasp_quality import _hand
+    from stages.grasp_quality.stage import _hand
 
     hand = _hand(res_entry(res, "whole_hand"), w)
     for n, t in enumerate(fr):

@@ -6,7 +6,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from stages.floating.problem import FloatingModel, FloatingState
+from stages.contact.problem import FloatingModel, FloatingState
 from stages.viz import scene as fx
 
 

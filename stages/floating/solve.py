@@ -1,4 +1,4 @@
-"""Building, initialising and solving the floating problem with a continuation schedule."""
+"""Initialising and solving the floating problem with a continuation schedule."""
 from __future__ import annotations
 
 import time
@@ -7,54 +7,16 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from stages.floating.problem import PHYSICS, TERMS, FloatingModel, FloatingState
+from stages.contact.build import bounds, variable_scale
+from stages.contact.names import PHYSICS
+from stages.contact.problem import FloatingModel, FloatingState, required_wrench
+from stages.contact.terms import TERMS
 from stages.geometry import so3
-from stages.optim.cost import CostSum
+from stages.optim.cost import CostSum, check_weights
 from stages.optim.solver import levenberg_marquardt
-from stages.tasks.model import ObjectModel, gravity_vector
 
-
-def build_model(task: Mapping[str, Any], obj: ObjectModel, goals: Mapping[str, np.ndarray],
-                params: Mapping[str, Any]) -> FloatingModel:
-    """The floating model of a task, from the motion stage's goal path."""
-    contacts = np.asarray(task["contacts"], dtype=float).reshape(-1, 3)
-    env = np.asarray(task.get("environment_contacts") or [], dtype=float).reshape(-1, 3)
-    table = task.get("table")
-    if len(env) and table is None:
-        raise ValueError("environment_contacts need a table")
-    t = goals["t"]
-    dt = float(t[1] - t[0])
-    goal_frames = np.flatnonzero(goals["goal_mask"])
-    goal_frames = np.union1d([0], goal_frames)  # the start pose is held
-    ce_frames = np.flatnonzero(goals["ce_mask"])
-    mu = np.concatenate([np.full(len(contacts), float(task["mu"])),
-                         np.full(len(env), float(table["mu"]) if table else 1.0)])
-    fscale = force_scale(obj.mass, gravity_vector(task), goals)
-    return FloatingModel(
-        shape=obj.shape, mass=obj.mass, inertia=obj.inertia, gravity=gravity_vector(task),
-        dt=dt, q_ref=goals["goal_quat"].copy(), n_hand=len(contacts), n_env=len(env), mu=mu,
-        table_height=float(table["height"]) if table else 0.0, goal_frames=goal_frames,
-        goal_pos=goals["goal_pos"][goal_frames], goal_quat=goals["goal_quat"][goal_frames],
-        rot_scale=float(params["rot_scale"]), ce_frames=ce_frames,
-        ce_point=goals["ce_point_local"], ce_target=goals["ce_target_world"][ce_frames],
-        alpha=float(params["alpha"]) / fscale, eta=float(params["eta"]),
-        eps_f=float(params["eps_f"]) * fscale, force_scale=fscale)
-
-
-def force_scale(mass: float, gravity: np.ndarray, goals: Mapping[str, np.ndarray]) -> float:
-    """The size of the forces of a task (N): the larger of the weight and the peak inertial
-    load of the goal path. Friction sharpening and force smoothing are relative to it, so that
-    a 5 g pencil and a 100 g ball see the same cone penalty."""
-    acc = np.linalg.norm(goals["goal_acc"], axis=1).max() if "goal_acc" in goals else 0.0
-    return float(max(mass * np.linalg.norm(gravity), mass * acc, 1e-4))
-
-
-def required_wrench(model: FloatingModel, state: FloatingState) -> tuple[np.ndarray, np.ndarray]:
-    """The net contact force (world) and torque about the centre of mass (world) that the
-    motion of ``state`` needs: m (x'' - g) and R (I w' + w x I w)."""
-    force = model.mass * (state.acc - model.gravity)
-    torque = np.einsum("tab,tb->ta", state.Rm, state.Ldot)
-    return force, torque
+#: every term of the floating cost: the floating-contact terms
+TERM_NAMES = tuple(TERMS)
 
 
 def static_forces(model: FloatingModel, state: FloatingState, c: np.ndarray,
@@ -100,27 +62,6 @@ def initial_guess(model: FloatingModel, goals: Mapping[str, np.ndarray],
     return L.join(goals["goal_pos"], np.zeros((T, 3)), f, r, c)
 
 
-def bounds(model: FloatingModel) -> tuple[np.ndarray, np.ndarray]:
-    L = model.layout
-    lo = np.full(L.n, -np.inf)
-    hi = np.full(L.n, np.inf)
-    t, j = np.meshgrid(np.arange(model.T), np.arange(model.N), indexing="ij")
-    ci = L.C(t.ravel(), j.ravel())
-    lo[ci], hi[ci] = 0.0, 1.0
-    return lo, hi
-
-
-def variable_scale(model: FloatingModel) -> np.ndarray:
-    """Typical magnitudes: positions a tenth of the object, rotations 0.1 rad, forces the
-    task's force scale, contact points a tenth of the object, c one."""
-    L = model.layout
-    size = model.shape.bounding_radius()
-    T, N = model.T, model.N
-    return L.join(np.full((T, 3), 0.1 * size), np.full((T, 3), 0.1),
-                  np.full((T, N, 3), model.force_scale), np.full((T, N, 3), 0.1 * size),
-                  np.ones((T, N)))
-
-
 def recentre(model: FloatingModel, x: np.ndarray) -> np.ndarray:
     """Fold the rotation vectors into the reference orientations (q_ref <- q, delta <- 0), so
     the local parameterisation stays small and regular."""
@@ -161,6 +102,7 @@ class Continuation:
 
 
 def make_cost(model: FloatingModel, weights: Mapping[str, float], physics: float) -> CostSum:
+    check_weights(weights, TERM_NAMES)
     cost = CostSum()
     for name, cls in TERMS.items():
         w = float(weights.get(name, 0.0))

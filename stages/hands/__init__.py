@@ -1,1 +1,2 @@
-"""Hand models: morphology, batched kinematics, pinocchio/URDF/MJCF, reference hands."""
+"""Hand models: morphology, batched kinematics, pinocchio/URDF/MJCF, reference hands, finger
+assignment."""

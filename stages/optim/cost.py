@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, Protocol
+from typing import Any, Callable, Iterable, Mapping, Protocol
 
 import numpy as np
 import scipy.sparse as sp
@@ -117,6 +117,17 @@ class CostSum:
                           shape=(m, n))
         J.data *= np.repeat(np.concatenate(scales), np.diff(J.indptr))
         return r, J, costs
+
+
+def check_weights(weights: Mapping[str, float], names: Iterable[str]) -> None:
+    """Refuse a weight for a term the cost does not have. Costs read each term's weight with a
+    default of 0 (a term left out is switched off), so a misspelt or renamed term would
+    otherwise be switched off without a word."""
+    names = list(names)
+    unknown = [k for k in weights if k not in names]
+    if unknown:
+        raise ValueError(f"unknown term weight{'s' if len(unknown) > 1 else ''} "
+                         + ", ".join(map(repr, unknown)) + "; allowed: " + ", ".join(names))
 
 
 def check_jacobian(fun: Callable[[np.ndarray], tuple[np.ndarray, sp.spmatrix]],

@@ -12,10 +12,13 @@ from stages.hands.analysis import track_ik
 from stages.hands.controllability import null_residual
 from stages.hands.kinematics import finger_fk, tip_point
 from stages.hands.morphology import Finger, Hand
-from stages.optim.cost import CostSum
+from stages.optim.cost import CostSum, check_weights
 from stages.optim.solver import levenberg_marquardt
 from stages.synthesis.collision_term import Collision, Obstacle
 from stages.synthesis.problem import TERMS, FingerSpec, SynthesisModel, SynthesisState
+
+#: every term of the synthesis cost: the design terms and the collision term
+TERM_NAMES = (*TERMS, Collision.name)
 
 
 def select_keyframes(c: np.ndarray, count: int) -> np.ndarray:
@@ -200,10 +203,11 @@ class Attempt:
 
 
 def make_cost(weights: Mapping[str, float], obst: list[Obstacle]) -> CostSum:
+    check_weights(weights, TERM_NAMES)
     cost = CostSum()
     for name, cls in TERMS.items():
         cost.add(cls(), float(weights.get(name, 0.0)))
-    cost.add(Collision(obst), float(weights.get("collision", 0.0)))
+    cost.add(Collision(obst), float(weights.get(Collision.name, 0.0)))
     return cost
 
 

@@ -5,19 +5,22 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from stages.floating.problem import FloatingModel, FloatingState
-from stages.floating.solve import bounds as floating_bounds
-from stages.floating.solve import variable_scale as floating_scale
+from stages.contact.build import bounds as floating_bounds
+from stages.contact.build import variable_scale as floating_scale
+from stages.contact.problem import FloatingModel, FloatingState
+from stages.contact.terms import TERMS as FLOATING_TERMS
 from stages.geometry import so3
 from stages.hands import collision as col
 from stages.hands.analysis import track_ik
 from stages.hands.kinematics import finger_fk
-from stages.hands.morphology import Hand
-from stages.optim.cost import CostSum
+from stages.optim.cost import CostSum, check_weights
 from stages.optim.solver import SolveResult, levenberg_marquardt
 from stages.whole_hand.collision_term import Collision, FixedBody
 from stages.whole_hand.problem import WholeHandModel, WholeHandState
 from stages.whole_hand.terms import HAND_TERMS, floating_terms
+
+#: every term of the whole-hand cost: the floating-contact terms, the hand's, the collision term
+TERM_NAMES = (*FLOATING_TERMS, *HAND_TERMS, Collision.name)
 
 
 def plan_vector(fm: FloatingModel, plan: Mapping[str, np.ndarray]) -> np.ndarray:
@@ -42,6 +45,7 @@ def fixed_bodies(base_R: np.ndarray, base_p: np.ndarray, table: Mapping[str, Any
 
 
 def make_cost(model: WholeHandModel, weights: Mapping[str, float]) -> CostSum:
+    check_weights(weights, TERM_NAMES)
     cost = CostSum()
     fm = model.floating
     for name, term in floating_terms().items():
@@ -54,7 +58,7 @@ def make_cost(model: WholeHandModel, weights: Mapping[str, float]) -> CostSum:
     for name, cls in HAND_TERMS.items():
         cost.add(cls(), float(weights.get(name, 0.0)))
     cost.add(Collision(col.object_geometry(fm.shape), fm.shape.bounding_radius()),
-             float(weights.get("collision", 0.0)))
+             float(weights.get(Collision.name, 0.0)))
     return cost
 
 
@@ -223,34 +227,3 @@ def max_penetration(s: WholeHandState) -> float:
                     continue
                 worst = max(worst, col.query(A.geom, TA, ob.geom, eye).penetration)
     return float(worst)
-
-
-def assign_fingers(hand: Hand, targets: np.ndarray, seed: int) -> tuple[np.ndarray,
-                                                                         np.ndarray,
-                                                                         np.ndarray]:
-    """Which finger makes which contact (targets (N_h, 3) tip centres, palm frame): the
-    assignment with the least total IK miss (Hungarian). Returns the finger of each contact,
-    the miss of each (m) and the joint pose reaching them."""
-    from scipy.optimize import linear_sum_assignment
-
-    rng = np.random.default_rng(seed)
-    slices = hand.q_slices()
-    miss = np.zeros((len(targets), len(hand.fingers)))
-    poses = {}
-    for i, f in enumerate(hand.fingers):
-        for j, tgt in enumerate(targets):
-            qi = track_ik(f, tgt[None], rng, q_start=0.5 * (f.q_min + f.q_max), restarts=12)[0]
-            poses[i, j] = qi
-            miss[j, i] = float(np.linalg.norm(finger_fk(f, qi[None]).tip[0] - tgt))
-    if len(targets) > len(hand.fingers):
-        raise ValueError(f"the task has {len(targets)} hand contacts and the hand "
-                         f"{len(hand.fingers)} fingers")
-    rows, cols = linear_sum_assignment(miss)
-    q = np.zeros(hand.nq)
-    for i, (f, s) in enumerate(zip(hand.fingers, slices)):
-        q[s] = np.clip(0.0, f.q_min, f.q_max)
-    finger = np.zeros(len(targets), dtype=np.int64)
-    for j, i in zip(rows, cols):
-        finger[j] = i
-        q[slices[i]] = poses[i, j]
-    return finger, miss[rows, cols], q

@@ -1,7 +1,7 @@
 """The terms of 000's whole-hand optimisation (000_7e9d3ee881eab68b.txt, "Step 3: Whole Hand
 Optimization"), each a residual with an exact sparse Jacobian:
 
-    (every floating term)        on the floating variables, as in stages.floating.problem
+    (every floating term)        on the floating variables, as in stages.contact.terms
     ci_finger                    c (p_finger - r_object)         the fingertip point is the
                                  contact point (both in the world)
     fingertipSurface             |u| - r_tip                     u on the fingertip sphere
@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from stages.floating.problem import TERMS as FLOATING_TERMS
+from stages.contact.terms import TERMS as FLOATING_TERMS
 from stages.geometry import so3
 from stages.geometry.penalty import limit_residuals
 from stages.hands.controllability import null_residual

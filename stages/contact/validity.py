@@ -5,8 +5,7 @@ from typing import Any
 
 import numpy as np
 
-from stages.floating.problem import FloatingModel, FloatingState
-from stages.floating.solve import required_wrench
+from stages.contact.problem import FloatingModel, FloatingState, required_wrench
 from stages.geometry import so3
 
 SURFACE_TOL = 1e-3  # m

@@ -20,8 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stages.floating.problem import FloatingModel, FloatingState
-from stages.floating.solve import required_wrench
+from stages.contact.problem import FloatingModel, FloatingState, required_wrench
 from stages.geometry import so3
 
 #: contacts this near the surface may be used by the force solve (m)

@@ -1,0 +1,118 @@
+"""Stage ``floating``: the floating-contact plan of 000 ("Step 1").
+
+From the goal path of the ``motion`` stage and the task's initial contacts, optimise the
+object motion, contact points, forces and contact invariants (sparse Levenberg-Marquardt with
+a continuation schedule), then post-process (snap c, put contacts on the surface, per-frame
+conic force solve) and check the plan's validity.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from pipeline.errors import StageFailed
+from stages.contact.build import build_model
+from stages.contact.postprocess import postprocess
+from stages.contact.problem import FloatingState
+from stages.contact.validity import check, force_bound, torque_bound
+from stages.floating import plots
+from stages.floating.scene import write_scene
+from stages.floating.solve import initial_guess, solve
+from stages.tasks.model import ObjectModel
+
+
+def run(ctx: Any) -> dict[str, Any]:
+    task = OmegaConf.to_container(ctx.cfg.task, resolve=True)
+    obj_cfg = OmegaConf.to_container(ctx.cfg.object, resolve=True)
+    params = OmegaConf.to_container(ctx.cfg.stage.floating, resolve=True)
+    budget = OmegaConf.to_container(ctx.cfg.profile.floating, resolve=True)
+    goals = ctx.inputs["motion"].arrays()
+    obj = ObjectModel.from_config(obj_cfg)
+    model = build_model(task, obj, goals, params)
+    contacts = np.asarray(task["contacts"], dtype=float).reshape(-1, 3)
+    env = np.asarray(task.get("environment_contacts") or [], dtype=float).reshape(-1, 3)
+    x0 = initial_guess(model, goals, contacts, env, float(params["squeeze"]))
+
+    bar = _Progress(ctx)
+    cont = solve(model, x0, params, int(ctx.cfg.seed),
+                 float(budget.get("iteration_scale", 1.0)), progress=bar.update)
+    bar.close()
+    post = postprocess(model, cont.x, force_bound(model), torque_bound(model),
+                       float(params["c_keep"]))
+    final_pos, final_quat = goals["goal_pos"][-1], goals["goal_quat"][-1]
+    valid = check(model, post.x, final_pos, final_quat)
+    raw = check(model, cont.x, final_pos, final_quat)
+
+    s = FloatingState(model, post.x)
+    labels = [f"finger {j}" for j in range(model.n_hand)] + [f"table {j}"
+                                                            for j in range(model.n_env)]
+    normal_world = np.einsum("tab,tjb->tja", s.Rm, s.n_b)
+    ctx.save_arrays(
+        t=goals["t"], object_pos=s.p, object_quat=s.q, contact_pos_local=s.r,
+        contact_pos_world=s.w, contact_normal_world=normal_world, contact_force_world=s.f,
+        contact_c=s.c, contact_is_environment=model.is_env,
+        goal_pos=goals["goal_pos"], goal_quat=goals["goal_quat"],
+        residual_force=post.residual_force, residual_torque=post.residual_torque,
+        object_acc_world=s.acc, object_omega_body=s.omega, object_omega_dot_body=s.omega_dot)
+    ctx.meta.update(mass=model.mass, inertia=model.inertia.tolist(), mu=float(task["mu"]),
+                    gravity=model.gravity.tolist(), contact_mu=model.mu.tolist(),
+                    table_height=model.table_height if task.get("table") else None,
+                    shape=obj.shape.describe(), infeasible_frames=post.infeasible_frames,
+                    continuation=cont.steps)
+    title = str(task["name"])
+    t = goals["t"]
+    gmask = goals["goal_mask"]
+    plots.object_path(ctx.path("object_path.png"), t, s.p, s.q, t[gmask],
+                      goals["goal_pos"][gmask], goals["goal_quat"][gmask], title)
+    plots.contact_forces(ctx.path("contact_forces.png"), t, s.f, s.c, labels, title)
+    plots.contact_schedule(ctx.path("contact_schedule.png"), t, s.c, labels, title)
+    write_scene(ctx.path("scene.mcap"), model, s, t, task.get("table"), goals)
+
+    metrics: dict[str, Any] = {
+        "iterations": cont.iterations, "solver_status": cont.status,
+        "solve_seconds": cont.seconds, "frames": model.T, "contacts": model.N,
+        "infeasible_frames": len(post.infeasible_frames),
+        "raw_ne_force_max": raw["ne_force_max"], "raw_friction_ratio_max":
+            raw["friction_ratio_max"], "raw_surface_distance_max": raw["surface_distance_max"],
+    }
+    metrics.update({f"cost_{k}": v for k, v in cont.costs.items()})
+    metrics.update(valid)
+    metrics["converged"] = bool(cont.converged)
+    if not valid["valid"]:
+        failed = [k for k in ("valid_balance", "valid_contacts", "valid_goal") if not valid[k]]
+        metrics["status"] = "invalid"
+        raise StageFailed("plan invalid: " + ", ".join(failed) +
+                          f" (infeasible frames: {post.infeasible_frames[:10]})", metrics)
+    metrics["status"] = "ok"
+    return metrics
+
+
+class _Progress:
+    """A progress bar over LM iterations on a terminal; a line per step otherwise."""
+
+    def __init__(self, ctx: Any) -> None:
+        self.ctx = ctx
+        self.bar = None
+        self.task = None
+        self.last_label = None
+
+    def update(self, label: str, it: int, total: int, cost: float, costs: dict) -> None:
+        if not self.ctx.progress:
+            return
+        if self.bar is None:
+            from rich.progress import Progress
+
+            self.bar = Progress(transient=True)
+            self.bar.start()
+        if label != self.last_label:
+            self.task = self.bar.add_task(label, total=total)
+            self.last_label = label
+        top = sorted(costs.items(), key=lambda kv: -kv[1])[:3]
+        desc = f"{label} it {it} cost {cost:.3e} " + " ".join(f"{k}={v:.1e}" for k, v in top)
+        self.bar.update(self.task, completed=it, description=desc)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()

@@ -1,0 +1,129 @@
+"""Stage ``synthesis``: mechanism synthesis of 000 ("Step 2").
+
+One finger per hand contact of the floating plan. Keyframes are chosen from the plan; the
+continuous problem (``problem``, ``collision_term``) optimises each finger's base position,
+joint axes and segment lengths with the joint poses and fingertip contact points at the
+keyframes; the design loop adds joints where tracking or controllability fall short. Writes
+the hand (URDF, MJCF, morphology.json), keyframe arrays, metrics, a figure and an MCAP scene.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from typing import Any
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from pipeline.errors import StageFailed
+from stages.geometry import so3
+from stages.hands.export import write as write_hand
+from stages.hands.kinematics import hand_fk
+from stages.synthesis.plots import keyframe_figure
+from stages.synthesis.scene import write_scene
+from stages.synthesis.solve import (contact_points, design_loop, keyframe_q, max_penetration,
+                                    obstacles, plan_in_palm, select_keyframes, to_hand)
+from stages.tasks.model import ObjectModel, base_pose
+
+
+def _mapper():
+    """Run the multi-start on the Dask client of this process when there is one (a script
+    that drives the pipeline under a ``distributed.Client``). Inside a Dask worker (a sweep
+    job, the regression) the starts run in turn: the cluster is already busy with the jobs,
+    and starts that shared the worker's process would only contend for its GIL."""
+    if "distributed" not in sys.modules:
+        return None  # no client nor worker without it (and its import costs half a second)
+    try:
+        from distributed import get_client, get_worker
+    except ImportError:
+        return None
+    try:
+        get_worker()
+        return None
+    except ValueError:
+        pass
+    try:
+        client = get_client()
+    except ValueError:
+        return None
+
+    def run(fn, args):
+        return client.gather([client.submit(fn, *a, pure=False) for a in args])
+
+    return run
+
+
+def run(ctx: Any) -> dict[str, Any]:
+    task = OmegaConf.to_container(ctx.cfg.task, resolve=True)
+    obj_cfg = OmegaConf.to_container(ctx.cfg.object, resolve=True)
+    params = OmegaConf.to_container(ctx.cfg.stage.synthesis, resolve=True)
+    budget = OmegaConf.to_container(ctx.cfg.profile.synthesis, resolve=True)
+    entry = ctx.inputs["floating"]
+    plan = entry.arrays()
+    meta = entry.meta
+    shape = ObjectModel.from_config(obj_cfg).shape
+    base_p, base_q = base_pose(task["base"])
+    hand_mask = ~plan["contact_is_environment"].astype(bool)
+    frames = select_keyframes(plan["contact_c"][:, hand_mask], int(budget["keyframes"]))
+    P = plan_in_palm(plan, base_p, base_q, frames)
+    palm_radius = float(task["base"]["radius"])
+    g = float(np.linalg.norm(meta["gravity"]))
+    force_scale = max(meta["mass"] * g, float(np.abs(P.forces).max()), 1e-3)
+    best, attempts = design_loop(P, shape, task.get("table"), params, palm_radius, force_scale,
+                                 int(ctx.cfg.seed), float(budget["iteration_scale"]),
+                                 mapper=_mapper(), log=ctx.log)
+    hand = to_hand(best, palm_radius, float(params["density"]))
+    q = keyframe_q(best)
+    pts_palm = contact_points(best)
+    Rb = so3.to_matrix(base_q)
+    pts_world = np.einsum("ij,knj->kni", Rb, pts_palm) + base_p
+    tips_palm = hand_fk(hand, q)
+    files = write_hand(hand, ctx.out)
+    ctx.write_json("morphology.json", {**hand.to_dict(), "base_pos": base_p.tolist(),
+                                       "base_quat": base_q.tolist()})
+    ctx.path("attempts.json").write_text(json.dumps(
+        [{"round": a.round, "seed": a.seed, "variant": a.variant, "joints": a.dofs, "cost": a.cost,
+          "tracking_max_m": max(a.tracking), "controllability_max": max(a.ratio)}
+         for a in attempts], indent=2) + "\n")
+    obst = obstacles(P, shape, task.get("table"))
+    pen = max_penetration(hand, q, obst)
+    viol = float(np.max(np.maximum(hand.q_min - q, q - hand.q_max), initial=0.0))
+    ctx.save_arrays(keyframe_index=frames, t=P.times, q=q, fingertip_contact_world=pts_world,
+                    fingertip_contact_palm=pts_palm, fingertip_centre_palm=tips_palm,
+                    target_contact_palm=P.targets, contact_c=P.c, contact_force_palm=P.forces,
+                    fingertip_offset_local=np.stack([v["u"] for v in best.model.split(best.x)],
+                                                    axis=1),
+                    finger_of_contact=np.arange(hand_mask.sum()))
+    ctx.meta.update(base_pos=base_p.tolist(), base_quat=base_q.tolist(),
+                    hand_files={k: v.name for k, v in files.items()})
+    keyframe_figure(ctx.path("keyframes.png"), hand, q, P, shape, str(task["name"]))
+    write_scene(ctx.path("scene.mcap"), hand, q, P, shape, base_p, base_q)
+    act = P.c > 0.5
+    metrics: dict[str, Any] = {
+        "keyframes": int(len(frames)), "fingers": len(hand.fingers),
+        "joints_total": int(hand.nq), "rounds": int(best.round + 1),
+        "attempts": len(attempts), "cost": float(best.cost),
+        "tracking_max": float(max(best.tracking)), "penetration_max": pen,
+        "joint_limit_violation": viol, "controllability_max": float(max(best.ratio)),
+        "active_fraction": float(act.mean()),
+    }
+    for i, f in enumerate(hand.fingers):
+        metrics[f"joints_finger{i}"] = f.dof
+        metrics[f"tracking_finger{i}"] = best.tracking[i]
+        metrics[f"controllability_finger{i}"] = best.ratio[i]
+    ok = (metrics["tracking_max"] <= float(params["track_tol"])
+          and pen <= 1e-3 and viol <= 0.01
+          and metrics["controllability_max"] <= float(params["ratio_tol"]))
+    metrics["valid"] = bool(ok)
+    if not ok:
+        reason = (f"design falls short: tracking {metrics['tracking_max'] * 1e3:.2f} mm, "
+                  f"penetration {pen * 1e3:.2f} mm, joint limits {viol:.3f} rad, "
+                  f"controllability {metrics['controllability_max']:.3f}")
+        if params.get("on_short", "fail") == "continue":
+            # the whole-hand stage re-fits the motion to this hand and checks it on its own
+            # bars; the design is kept, marked short
+            metrics.update(status="short", reason=reason)
+            return metrics
+        metrics["status"] = "invalid"
+        raise StageFailed(reason, metrics)
+    return metrics

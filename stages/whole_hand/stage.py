@@ -1,0 +1,154 @@
+"""Stage ``whole_hand``: the whole-hand optimisation of 000 ("Step 3").
+
+The hand (from ``synthesis`` or ``reference_hand``, whichever the DAG config names) is fixed;
+the floating plan is re-optimised together with the joint trajectories and the fingertip
+contact points, so that the motion fits the mechanism that will execute it. Then the forces
+of every frame are re-solved exactly (the floating post-processing) and the plan is checked
+with the fingertips as the contacts.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from pipeline.errors import StageFailed
+from stages.contact.build import build_model
+from stages.contact.postprocess import postprocess
+from stages.contact.validity import check, force_bound, torque_bound
+from stages.geometry import so3
+from stages.hands.morphology import Hand
+from stages.tasks.model import ObjectModel
+from stages.whole_hand import plots
+from stages.whole_hand.problem import WholeHandModel, WholeHandState
+from stages.whole_hand.scene import write_scene
+from stages.whole_hand.solve import (fixed_bodies, hand_checks, initial_q, max_penetration,
+                                     plan_vector, solve, tip_axes)
+
+HAND_FILES = ("hand.urdf", "hand.xml", "morphology.json")
+TIP_TOL = 1e-3  # m
+PENETRATION_TOL = 1e-3  # m
+LIMIT_TOL = 0.01  # rad
+CONE_SLACK = 1e-6  # solver tolerance on the fingertip friction ratio
+
+
+def load_hand(entry: Any) -> tuple[Hand, np.ndarray, np.ndarray]:
+    d = json.loads(entry.file("morphology.json").read_text())
+    return Hand.from_dict(d), np.asarray(d["base_pos"], float), np.asarray(d["base_quat"],
+                                                                             float)
+
+
+def finish(model: WholeHandModel, fm: Any, x_solved: np.ndarray, goals: dict) -> tuple:
+    """The forces of every frame re-solved exactly, in the object's friction cones and the
+    fingertips' alike; then the plan's checks: (post-processing, x, floating checks, state,
+    hand checks, largest penetration)."""
+    xf1, q, u = model.split(x_solved)
+    post = postprocess(fm, xf1, force_bound(fm), torque_bound(fm), fallback=False,
+                       second_axes=tip_axes(model, x_solved))
+    x = model.join(post.x, q, u)
+    valid = check(fm, post.x, goals["goal_pos"][-1], goals["goal_quat"][-1])
+    s = WholeHandState(model, x)
+    return post, x, valid, s, hand_checks(s), max_penetration(s)
+
+
+def _holds(valid: dict, hc: dict, pen: float) -> bool:
+    """Whether the plan meets every bar of DESIGN 6.3."""
+    return bool(valid["valid"] and hc["tip_contact_distance_max"] <= TIP_TOL
+                and pen <= PENETRATION_TOL and hc["joint_limit_violation"] <= LIMIT_TOL
+                and hc["torque_ratio_max"] <= 1.0
+                and hc["finger_friction_ratio_max"] <= 1.0 + CONE_SLACK)
+
+
+def run(ctx: Any) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    task = OmegaConf.to_container(ctx.cfg.task, resolve=True)
+    obj_cfg = OmegaConf.to_container(ctx.cfg.object, resolve=True)
+    fparams = OmegaConf.to_container(ctx.cfg.stage.floating, resolve=True)
+    params = OmegaConf.to_container(ctx.cfg.stage.whole_hand, resolve=True)
+    budget = OmegaConf.to_container(ctx.cfg.profile.whole_hand, resolve=True)
+    provider = ctx.inputs[str(ctx.cfg.hand.stage)]
+    goals = ctx.inputs["motion"].arrays()
+    plan = ctx.inputs["floating"].arrays()
+    hand, base_p, base_q = load_hand(provider)
+    keys = provider.arrays()
+    obj = ObjectModel.from_config(obj_cfg)
+    fm = build_model(task, obj, goals, fparams)
+    xf = plan_vector(fm, plan)
+    Rb = so3.to_matrix(base_q)
+    side = 1.0 if float(np.mean((plan["object_pos"] - base_p) @ Rb[:, 2])) >= 0 else -1.0
+    model = WholeHandModel(fm, hand, Rb, base_p, keys["finger_of_contact"].astype(np.int64),
+                           plan["contact_c"].copy(), eps=float(params["eps"]),
+                           lam=float(params["lam"]),
+                           obstacles=fixed_bodies(Rb, base_p, task.get("table"), side))
+    q0, u0 = initial_q(model, xf, keys["keyframe_index"], keys["q"], int(ctx.cfg.seed))
+    x0 = model.join(xf, q0, u0)
+    its = max(1, int(round(float(params["iterations"]) * float(budget["iteration_scale"]))))
+    res = solve(model, x0, params, its, progress=None)
+    post, x, valid, s, hc, pen = finish(model, fm, res.x, goals)
+    if not _holds(valid, hc, pen) and res.status == "stalled" and res.iterations < its:
+        # stalled short of a valid plan: the rest of the budget, without the stall rule
+        more = solve(model, res.x, {**params, "solver": {**params["solver"], "stall_window": 0}},
+                     its - res.iterations, progress=None)
+        res = replace(more, iterations=res.iterations + more.iterations,
+                      history=res.history + more.history[1:])
+        post, x, valid, s, hc, pen = finish(model, fm, res.x, goals)
+    fs = s.floating
+    _, q, u = model.split(x)
+    tips = np.stack([ck.p for ck in s.contacts], axis=1)
+    tau = hc.pop("joint_torque")
+    ctx.save_arrays(
+        t=goals["t"], object_pos=fs.p, object_quat=fs.q, contact_pos_local=fs.r,
+        contact_pos_world=fs.w, contact_normal_world=np.einsum("tab,tjb->tja", fs.Rm, fs.n_b),
+        contact_force_world=fs.f, contact_c=fs.c, contact_is_environment=fm.is_env,
+        q=q, finger_of_contact=model.finger_of_contact, fingertip_contact_world=tips,
+        fingertip_offset_local=u, joint_torque=tau,
+        residual_force=post.residual_force, residual_torque=post.residual_torque,
+        goal_pos=goals["goal_pos"], goal_quat=goals["goal_quat"])
+    for name in HAND_FILES:
+        shutil.copyfile(provider.file(name), ctx.path(name))
+    ctx.meta.update(mass=fm.mass, inertia=fm.inertia.tolist(), mu=float(task["mu"]),
+                    gravity=fm.gravity.tolist(), contact_mu=fm.mu.tolist(),
+                    table_height=fm.table_height if task.get("table") else None,
+                    base_pos=base_p.tolist(),
+                    base_quat=base_q.tolist(), hand=hand.name,
+                    infeasible_frames=post.infeasible_frames)
+    title = f"{task['name']} ({hand.name} hand)"
+    t = goals["t"]
+    plots.joint_trajectories(ctx.path("joints.png"), t, q, hand.q_min, hand.q_max, tau,
+                             hand.tau_max, title)
+    both = (fs.c[1:, :fm.n_hand] > 0.5) & (fs.c[:-1, :fm.n_hand] > 0.5)
+    slip_o = np.vstack([np.zeros((1, fm.n_hand)), np.cumsum(
+        np.linalg.norm(np.diff(fs.r[:, :fm.n_hand], axis=0), axis=2) * both, axis=0)])
+    slip_f = np.vstack([np.zeros((1, fm.n_hand)), np.cumsum(
+        np.linalg.norm(np.diff(u, axis=0), axis=2) * both, axis=0)])
+    plots.forces_and_slip(ctx.path("forces_slip.png"), t, fs.f, fs.c, slip_o, slip_f, title)
+    fmax = float(np.abs(fs.f).max(initial=0.0))
+    write_scene(ctx.path("scene.mcap"), hand, q, t, fm.shape, fs.p, fs.q, fs.w, fs.f, fs.c,
+                base_p, base_q, 0.5 * fm.shape.bounding_radius() / max(fmax, 1e-9))
+    metrics: dict[str, Any] = {
+        "iterations": res.iterations, "solver_status": res.status, "cost": float(res.cost),
+        "frames": fm.T, "contacts": fm.N, "joints_total": hand.nq,
+        "infeasible_frames": len(post.infeasible_frames),
+        "penetration_max": pen, **hc, **valid,
+        "seconds": time.perf_counter() - t0,
+    }
+    ok = _holds(valid, hc, pen)
+    metrics["valid"] = bool(ok)
+    metrics["converged"] = bool(res.converged)
+    if not ok:
+        metrics["status"] = "invalid"
+        raise StageFailed(
+            f"whole-hand plan falls short: tip-to-contact "
+            f"{hc['tip_contact_distance_max'] * 1e3:.2f} mm, penetration {pen * 1e3:.2f} mm, "
+            f"joint limits {hc['joint_limit_violation']:.3f} rad, torque "
+            f"{hc['torque_ratio_max']:.2f} of its limit, fingertip friction "
+            f"{hc['finger_friction_ratio_max']:.2f}, floating checks "
+            f"{'hold' if valid['valid'] else 'fail'}", metrics)
+    metrics["status"] = "ok"
+    return metrics
+
