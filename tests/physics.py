@@ -52,3 +52,118 @@ def assert_plan_physics(a: dict[str, np.ndarray], meta: dict[str, Any], shape: A
     # the goal is reached
     assert np.linalg.norm(p[-1] - a["goal_pos"][-1]) <= 2e-3
     assert np.degrees(so3.quatdist(q[-1], a["goal_quat"][-1])) <= 2.0
+
+
+#: the executability bars of a floating plan (DESIGN 11), used by the tests and benchmarks
+PATH_POS_TOL = 2e-3  # m, at every frame
+PATH_ROT_TOL_DEG = 3.0
+BALANCE_REL = 1e-6  # of the weight (force) and the weight times the largest radius (torque)
+CONTACT_SPEED_MAX = 0.040  # m/s, an active hand contact over the object
+REVERSAL_MAX = 0.5e-3  # m, a back-and-forth of a contact over the object
+SLIDE_STEP = 0.5e-3  # m, a table contact moving more than this in a step slides
+KINETIC_RATIO_MIN = 0.95  # |f_t| >= 0.95 mu f_n while sliding
+KINETIC_ANGLE_MAX_DEG = 15.0  # f_t within this of opposing the slide
+TABLE_POWER_MAX = 1e-9  # W, friction power of the table on the object
+
+
+def _angular(q: np.ndarray, dt: float, I: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Body angular velocity and dL/dt (body frame), the object at rest at both ends."""
+    qpad = np.vstack([q[:1], q, q[-1:]])
+    phi = so3.log(so3.mul(so3.conj(qpad[:-1]), qpad[1:]))
+    w = (phi[1:] + phi[:-1]) / (2 * dt)
+    wd = (phi[1:] - phi[:-1]) / dt**2
+    return w, wd @ I.T + np.cross(w, w @ I.T)
+
+
+def floating_executability(a: dict[str, np.ndarray], meta: dict[str, Any], shape: Any,
+                           tracked: np.ndarray | None = None) -> dict[str, Any]:
+    """The figures of DESIGN 11 for a floating plan, from its arrays alone (finite
+    differences of the saved poses and contact points; no stage code but SO(3) helpers).
+
+    ``tracked`` (T,) marks the frames whose pose the task commands (default: all)."""
+    m, I, g = meta["mass"], np.asarray(meta["inertia"]), np.asarray(meta["gravity"])
+    t, p, q = a["t"], a["object_pos"], a["object_quat"]
+    T = len(t)
+    dt = float(t[1] - t[0])
+    c, f, r = a["contact_c"], a["contact_force_world"], a["contact_pos_local"]
+    env = np.asarray(a["contact_is_environment"], dtype=bool)
+    active = c > 0.5
+    tracked = np.ones(T, dtype=bool) if tracked is None else np.asarray(tracked, dtype=bool)
+    out: dict[str, Any] = {}
+    # the commanded path at every frame, and no rotation per step beyond the commanded one
+    dev_p = np.linalg.norm(p - a["goal_pos"], axis=1)
+    dev_r = np.degrees(so3.quatdist(q, a["goal_quat"]))
+    dev_p, dev_r = np.where(tracked, dev_p, 0.0), np.where(tracked, dev_r, 0.0)
+    out["path_position_max"], out["path_position_frame"] = float(dev_p.max()), int(dev_p.argmax())
+    out["path_rotation_max_deg"], out["path_rotation_frame"] = (float(dev_r.max()),
+                                                                int(dev_r.argmax()))
+    step = np.degrees(so3.quatdist(q[1:], q[:-1]))
+    commanded = np.degrees(so3.quatdist(a["goal_quat"][1:], a["goal_quat"][:-1]))
+    excess = step - (2 * commanded + 1.0)
+    out["step_rotation_max_deg"] = float(step.max(initial=0.0))
+    out["step_rotation_excess_deg"] = float(excess.max(initial=-np.inf)) if len(step) else 0.0
+    out["step_rotation_frame"] = int(excess.argmax()) + 1 if len(step) else 0
+    # Newton-Euler, relative to the weight (or the peak inertial load without gravity)
+    pad = np.vstack([p[:1], p, p[-1:]])
+    acc = (pad[2:] - 2 * pad[1:-1] + pad[:-2]) / dt**2
+    applied = c[..., None] * f
+    w, Ldot = _angular(q, dt, I)
+    arm = so3.rotate(q[:, None, :], r)
+    lin = np.linalg.norm(applied.sum(axis=1) + m * g - m * acc, axis=1)
+    ang = np.linalg.norm(np.cross(arm, applied).sum(axis=1) - so3.rotate(q, Ldot), axis=1)
+    gn = float(np.linalg.norm(g))
+    radius = shape.bounding_radius()
+    f_ref = m * gn if gn > 0 else max(float(np.linalg.norm(m * acc, axis=1).max()), 1e-12)
+    # without gravity: the peak inertial load, its force at the largest radius for torque
+    tau_ref = f_ref * radius if gn > 0 else max(float(np.linalg.norm(Ldot, axis=1).max()),
+                                                 f_ref * radius)
+    out["balance_force_rel"], out["balance_force_frame"] = (float(lin.max() / f_ref),
+                                                            int(lin.argmax()))
+    out["balance_torque_rel"], out["balance_torque_frame"] = (float(ang.max() / tau_ref),
+                                                              int(ang.argmax()))
+    # hand contacts: speed over the object, reversals of their path on it
+    both = active[1:] & active[:-1]
+    d = r[1:] - r[:-1]  # (T-1, N, 3) object frame
+    speed = np.linalg.norm(d, axis=-1) / dt
+    hand = both & ~env[None, :]
+    out["contact_speed_max"] = float(speed[hand].max(initial=0.0))
+    rev = np.zeros(0)
+    if T > 2:
+        dots = np.einsum("tja,tja->tj", d[1:], d[:-1])
+        size = np.minimum(np.linalg.norm(d[1:], axis=-1), np.linalg.norm(d[:-1], axis=-1))
+        keep = hand[1:] & hand[:-1] & (dots < 0)
+        rev = size[keep]
+    out["contact_reversal_max"] = float(rev.max(initial=0.0))
+    out["contact_reversals"] = int((rev > REVERSAL_MAX).sum())
+    # table contacts: slide with kinetic friction opposing the slide; never drive the object
+    out.update(table_slides=0, table_slides_kinetic=0, table_power_max=0.0)
+    if env.any():
+        ez = np.array([0.0, 0.0, 1.0])
+        R = so3.to_matrix(q)
+        # the object's material point at the contact of frame t, at t-1 and t
+        here = p[1:, None, :] + np.einsum("tab,tjb->tja", R[1:], r[1:])
+        before = p[:-1, None, :] + np.einsum("tab,tjb->tja", R[:-1], r[1:])
+        v = (here - before) / dt
+        v_t = v - np.einsum("tja,a->tj", v, ez)[..., None] * ez
+        fa = applied[1:]
+        fn = np.einsum("tja,a->tj", fa, ez)
+        ft = fa - fn[..., None] * ez
+        mu = np.asarray(meta["contact_mu"])[None, :]
+        on = both & env[None, :]
+        slides = on & (np.linalg.norm(v_t, axis=-1) * dt > SLIDE_STEP)
+        ftn, vn = np.linalg.norm(ft, axis=-1), np.linalg.norm(v_t, axis=-1)
+        cosang = -np.einsum("tja,tja->tj", ft, v_t) / np.maximum(ftn * vn, 1e-300)
+        kinetic = (ftn >= KINETIC_RATIO_MIN * mu * fn) & (
+            cosang >= np.cos(np.radians(KINETIC_ANGLE_MAX_DEG)))
+        power = np.einsum("tja,tja->tj", ft, v_t)
+        out["table_slides"] = int(slides.sum())
+        out["table_slides_kinetic"] = int((slides & kinetic).sum())
+        out["table_power_max"] = float(power[on].max(initial=0.0))
+    out["executable"] = bool(
+        out["path_position_max"] <= PATH_POS_TOL and out["path_rotation_max_deg"] <= PATH_ROT_TOL_DEG
+        and out["step_rotation_excess_deg"] <= 0.0
+        and out["balance_force_rel"] <= BALANCE_REL and out["balance_torque_rel"] <= BALANCE_REL
+        and out["contact_speed_max"] <= CONTACT_SPEED_MAX and out["contact_reversals"] == 0
+        and out["table_slides_kinetic"] == out["table_slides"]
+        and out["table_power_max"] <= TABLE_POWER_MAX)
+    return out

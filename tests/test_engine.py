@@ -185,13 +185,17 @@ def test_a_stage_computes_on_one_blas_thread_wherever_it_runs(tmp_path):
 
     from pipeline.runner import _compute
 
-    def blas_threads() -> list[int]:
-        return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+    def blas_threads() -> dict[str, int]:
+        return {i["filepath"]: i["num_threads"] for i in threadpool_info()
+                if i["user_api"] == "blas"}
 
     with threadpool_limits(limits=2, user_api="blas"):
         outside = blas_threads()
         metrics, reason = _compute(None, lambda ctx: {"threads": blas_threads()},
                                    SimpleNamespace(out=tmp_path))
         after = blas_threads()
-    assert reason is None and outside and set(outside) == {2} and after == outside
-    assert set(metrics["threads"]) == {1} and len(metrics["threads"]) == len(outside)
+    # a BLAS that ignores limits altogether (scs bundles one, loaded once cvxpy is) says
+    # nothing about the stage's; numpy's and scipy's obey them
+    obeying = [lib for lib, n in outside.items() if n == 2]
+    assert reason is None and len(obeying) >= 1 and after == outside
+    assert {metrics["threads"][lib] for lib in obeying} == {1}
