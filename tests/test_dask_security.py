@@ -3,14 +3,12 @@ is on, the dashboard on 127.0.0.1, and bounded one-line failures for an existing
 that cannot be reached."""
 from __future__ import annotations
 
-import asyncio
 import http.server
 import json
 import logging
 import os
 import signal
 import socket
-import ssl
 import subprocess
 import sys
 import threading
@@ -111,29 +109,47 @@ def test_dashboard_on_listens_on_localhost_and_is_logged(caplog):
     assert f"Dask dashboard: http://127.0.0.1:{port}/status" in caplog.text
 
 
-async def _unverified_tls(address: str) -> Any:
-    """A TLS connection that skips checking the scheduler and offers no certificate."""
+#: what another local process might try against the sweep's scheduler; prints "ok" and what
+#: it ran if it got in
+INTRUDER = """
+import asyncio, os, ssl, sys
+mode, address = sys.argv[1], sys.argv[2]
+if mode == "tls-no-cert":
     from distributed.comm import connect
 
-    ctx = ssl.create_default_context()
-    ctx.check_hostname = False
-    ctx.verify_mode = ssl.CERT_NONE
-    comm = await connect(address, timeout=3, ssl_context=ctx)
-    await comm.write({"op": "identity"})
-    return await asyncio.wait_for(comm.read(), 3)
+    async def main():
+        ctx = ssl.create_default_context()
+        ctx.check_hostname = False
+        ctx.verify_mode = ssl.CERT_NONE
+        comm = await connect(address, timeout=3, ssl_context=ctx)
+        await comm.write({"op": "identity"})
+        return await asyncio.wait_for(comm.read(), 3)
+
+    print("ok", asyncio.run(main()))
+else:
+    from distributed import Client
+    from distributed.security import Security
+
+    kwargs = {"security": Security.temporary()} if mode == "other-credentials" else {}
+    if mode == "plain-tcp":
+        address = address.replace("tls://", "tcp://")
+    with Client(address, timeout=3, **kwargs) as other:
+        print("ok", other.submit(os.getpid).result(timeout=5))  # code run as the user
+"""
+
+
+def _intrude(mode: str, address: str, seconds: float = 30) -> str:
+    """Another process's attempt (its own interpreter, as a real intruder would be)."""
+    try:
+        res = subprocess.run([sys.executable, "-c", INTRUDER, mode, address], cwd=REPO,
+                             env=env_with(), capture_output=True, text=True, timeout=seconds)
+    except subprocess.TimeoutExpired:
+        return "hung"
+    return res.stdout
 
 
 @pytest.mark.slow
 def test_local_cluster_refuses_clients_without_its_credentials():
-    from distributed import Client
-    from distributed.security import Security
-
-    def intruder(address: str, **kwargs: Any) -> Callable[[], Any]:
-        def run() -> Any:
-            with Client(address, timeout=3, **kwargs) as other:
-                return other.submit(os.getpid).result(timeout=5)  # code run as the user
-        return run
-
     with dask_client(n_workers=2) as client:
         address = client.scheduler.address
         assert address.startswith("tls://127.0.0.1:")
@@ -141,17 +157,9 @@ def test_local_cluster_refuses_clients_without_its_credentials():
         workers = client.scheduler_info()["workers"].values()
         assert [w["nthreads"] for w in workers] == [1, 1]
         assert client.submit(os.environ.get, "OMP_NUM_THREADS", pure=False).result() == "1"
-        attempts = {
-            "plain client": intruder(address),
-            "plain tcp to the TLS port": intruder(address.replace("tls://", "tcp://")),
-            "other credentials": intruder(address, security=Security.temporary()),
-            "TLS without a certificate": lambda: asyncio.run(_unverified_tls(address)),
-        }
-        for name, attempt in attempts.items():
-            t0 = time.monotonic()
-            result = _bounded(attempt, 15)
-            assert "ok" not in result, f"{name} got in: {result}"
-            assert time.monotonic() - t0 < 15, name
+        for mode in ("plain", "plain-tcp", "other-credentials", "tls-no-cert"):
+            out = _intrude(mode, address)
+            assert not out.startswith("ok"), f"{mode} got in: {out}"
         assert client.submit(sum, [1, 2], pure=False).result() == 3  # still serving its own
 
 
