@@ -16,7 +16,7 @@ from pipeline.errors import StageFailed
 from stages.contact.build import build_model
 from stages.contact.postprocess import postprocess
 from stages.contact.problem import FloatingState
-from stages.contact.validity import check, force_bound, torque_bound
+from stages.contact.validity import check, exact_force_bound, exact_torque_bound
 from stages.floating import plots
 from stages.floating.scene import write_scene
 from stages.floating.solve import initial_guess, solve
@@ -39,10 +39,10 @@ def run(ctx: Any) -> dict[str, Any]:
     cont = solve(model, x0, params, int(ctx.cfg.seed),
                  float(budget.get("iteration_scale", 1.0)), progress=bar.update)
     bar.close()
-    post = postprocess(model, cont.x, force_bound(model), torque_bound(model),
+    post = postprocess(model, cont.x, exact_force_bound(model), exact_torque_bound(model),
                        float(params["c_keep"]))
     final_pos, final_quat = goals["goal_pos"][-1], goals["goal_quat"][-1]
-    valid = check(model, post.x, final_pos, final_quat)
+    valid = check(model, post.x, final_pos, final_quat, exact=True)
     raw = check(model, cont.x, final_pos, final_quat)
 
     s = FloatingState(model, post.x)
