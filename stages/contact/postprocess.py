@@ -26,8 +26,7 @@ import numpy as np
 from stages.contact.problem import FloatingModel, FloatingState, required_wrench
 from stages.geometry import so3
 
-#: contacts this near the surface may be used by the force solve (m)
-SURFACE_TOL = 1e-3
+from stages.contact.bars import SURFACE_TOL  # noqa: E402  (contacts the force solve may use)
 #: how far outside the surface a snapped contact point is put, along its own normal (m)
 SNAP_OFFSET = 1e-9
 #: weight of the L1 penalty on the Newton-Euler residual (exact once above the multipliers)
@@ -170,10 +169,11 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
     # fingertip's). A nanometre outside along the optimised point's own normal keeps that
     # normal; on a smooth face it changes nothing but the nanometre.
     closest = closest + SNAP_OFFSET * normal
-    # a table contact can only be used where its point is on the table
-    s0 = FloatingState(model, x)
+    # a table contact can only be used where its point, once on the surface, is on the table
+    s0 = FloatingState(model, L.join(v["p"], v["delta"], v["f"], closest, v["c"]))
     on_table = ~model.is_env[None, :] | (np.abs(s0.w[..., 2] - model.table_height)
                                          <= SURFACE_TOL)
+    c *= on_table  # a table contact off the table cannot push: it is lifted
     used = (v["c"] > c_keep) & on_table
     near = (np.abs(sd) <= SURFACE_TOL) & on_table
     r = np.where((used | near)[..., None], closest, v["r"])

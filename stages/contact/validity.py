@@ -8,16 +8,8 @@ import numpy as np
 from stages.contact.problem import FloatingModel, FloatingState, required_wrench
 from stages.geometry import so3
 
-SURFACE_TOL = 1e-3  # m
-INACTIVE_TOL = 1e-3  # N
-GOAL_POS_TOL = 2e-3  # m
-GOAL_ROT_TOL_DEG = 2.0
-CONE_SLACK = 1e-6  # solver tolerance on ||f_t|| <= mu f_n
-
-
-#: exact balance (DESIGN 11): Newton-Euler to this fraction of the weight (or, without
-#: gravity, of the task's force scale: its peak inertial load), torque at the largest radius
-BALANCE_REL = 1e-6
+from stages.contact.bars import (BALANCE_REL, CONE_SLACK, GOAL_POS_TOL, GOAL_ROT_TOL_DEG,
+                                 INACTIVE_TOL, SURFACE_TOL)
 
 
 def exact_force_bound(model: FloatingModel) -> float:
