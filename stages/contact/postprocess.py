@@ -19,6 +19,7 @@ The programme is built once with parameters (DPP), so each frame only re-solves.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -116,7 +117,11 @@ class FrameForces:
         self.f_ref.value = f_ref / fs
         self.wrench.value = np.concatenate([wrench[:3], wrench[3:] / self.length]) / fs
         try:
-            self.problem.solve(solver=cp.CLARABEL)
+            with warnings.catch_warnings():
+                # "solution may be inaccurate" is recorded in the frame's status; the
+                # balance residual it leaves is checked against the bound either way
+                warnings.simplefilter("ignore", UserWarning)
+                self.problem.solve(solver=cp.CLARABEL)
         except cp.error.SolverError:
             return None, np.full(6, np.inf), "solver_error"
         if self.f.value is None:
