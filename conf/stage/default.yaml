@@ -8,7 +8,9 @@ floating:
     linMomentum: 1.0
     angMomentum: 1.0e+3
     forceReg: 1.0e-3
-    frictionCone: 1.0e-2
+    # strong enough that a contact the optimiser scales down (small c, large f) still keeps
+    # its force in the cone: the exact force programme after it has to find a balance there
+    frictionCone: 1.0
     ci_object: 1.0e+6
     ci_environment: 1.0e+6
     floatingContactAccel: 1.0e-7
