@@ -127,6 +127,13 @@ class FrameForces:
         if self.f.value is None:
             return None, np.full(6, np.inf), str(self.problem.status)
         f = np.where(active[:, None], self.f.value * fs, 0.0)
+        if kinetic is not None:
+            # a sliding contact's force exactly on its kinetic direction (the equality holds
+            # only to the solver's tolerance, large beside a pencil's light touch): with
+            # K = T + mu d a^T, K a = mu d, so f = f_n (a - T^T K a)
+            for j in np.flatnonzero(slides & active):
+                a, Tj, K = axis[j], tangent[j], kinetic[j]
+                f[j] = float(a @ f[j]) * (a - Tj.T @ (K @ a))
         slack = self.s.value.copy() * fs
         slack[3:] *= self.length
         return f, slack, str(self.problem.status)
