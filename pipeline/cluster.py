@@ -131,7 +131,12 @@ def connect(address: str, timeout: float = 10.0, security: Any = None) -> Any:
 
     def attempt() -> None:
         try:
-            client = Client(address, timeout=timeout, security=security)
+            # not the process's default client: the callers submit through it explicitly,
+            # and a Client whose connection failed would otherwise stay registered as the
+            # default, where get_client() in the same process (a notebook, a test run)
+            # finds it and waits on it for ever
+            client = Client(address, timeout=timeout, security=security,
+                            set_as_default=False)
         except BaseException as exc:  # reported by the caller's thread
             box["error"] = exc
             return

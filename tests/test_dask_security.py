@@ -316,3 +316,19 @@ def test_cli_sweep_on_a_silent_scheduler_exits_1_with_one_line(tmp_path):
     assert "Traceback" not in res.stdout + res.stderr
     assert elapsed < 2 + HANDSHAKE_GRACE + 20, f"{elapsed:.1f} s"
     assert not (tmp_path / "out" / "runs").exists()
+
+
+def test_a_failed_connect_leaves_no_default_client():
+    """A Client whose connection failed must not stay the process's default: a stage that
+    asks get_client() for one (synthesis spreads its starts over it) would wait for ever."""
+    from distributed import get_client
+
+    closed = _ClosedPort()
+    try:
+        with pytest.raises(ClusterError):
+            with dask_client(f"tcp://127.0.0.1:{closed.port}", connect_timeout=1):
+                pass
+    finally:
+        closed.close()
+    with pytest.raises(ValueError):
+        get_client()
