@@ -318,17 +318,20 @@ def test_cli_sweep_on_a_silent_scheduler_exits_1_with_one_line(tmp_path):
     assert not (tmp_path / "out" / "runs").exists()
 
 
-def test_a_failed_connect_leaves_no_default_client():
-    """A Client whose connection failed must not stay the process's default: a stage that
-    asks get_client() for one (synthesis spreads its starts over it) would wait for ever."""
+@pytest.mark.parametrize("peer", ["silent listener", "HTTP server"])
+def test_a_failed_connect_leaves_no_default_client(peer):
+    """A Client whose handshake was abandoned must not stay the process's default: a stage
+    that asks get_client() for one (synthesis spreads its starts over it) would wait for
+    ever."""
     from distributed import get_client
 
-    closed = _ClosedPort()
+    server = PEERS[peer]()
     try:
         with pytest.raises(ClusterError):
-            with dask_client(f"tcp://127.0.0.1:{closed.port}", connect_timeout=1):
+            with dask_client(f"tcp://127.0.0.1:{server.port}", connect_timeout=1):
                 pass
+        time.sleep(0.5)  # the abandoned attempt goes on in its thread a little longer
+        with pytest.raises(ValueError):
+            get_client()
     finally:
-        closed.close()
-    with pytest.raises(ValueError):
-        get_client()
+        server.close()
