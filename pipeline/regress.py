@@ -187,7 +187,7 @@ def _run_all(tasks: Sequence[str], overrides: Sequence[str], address: str | None
         futures = {client.submit(run_task, t, overrides, pure=False, key=f"regress-{t}"): t
                    for t in tasks}
         with counter("tasks", len(futures), log=lambda m: print(m, flush=True)) as advance:
-            for fut in as_completed(list(futures)):
+            for fut in as_completed(list(futures), loop=client.loop):
                 t = futures[fut]
                 try:
                     results[t] = fut.result()

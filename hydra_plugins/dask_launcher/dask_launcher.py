@@ -165,7 +165,7 @@ class DaskLauncher(Launcher):
         results: List[Optional[JobReturn]] = [None] * len(job_overrides)
         errors: Dict[int, str] = {}
         with counter("jobs", len(futures), self.progress, log.info) as advance:
-            for fut in as_completed(list(futures)):
+            for fut in as_completed(list(futures), loop=client.loop):
                 i = futures[fut]
                 try:
                     ret = fut.result()
