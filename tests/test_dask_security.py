@@ -316,3 +316,22 @@ def test_cli_sweep_on_a_silent_scheduler_exits_1_with_one_line(tmp_path):
     assert "Traceback" not in res.stdout + res.stderr
     assert elapsed < 2 + HANDSHAKE_GRACE + 20, f"{elapsed:.1f} s"
     assert not (tmp_path / "out" / "runs").exists()
+
+
+@pytest.mark.parametrize("peer", ["silent listener", "HTTP server"])
+def test_a_failed_connect_leaves_no_default_client(peer):
+    """A Client whose handshake was abandoned must not stay the process's default: a stage
+    that asks get_client() for one (synthesis spreads its starts over it) would wait for
+    ever."""
+    from distributed import get_client
+
+    server = PEERS[peer]()
+    try:
+        with pytest.raises(ClusterError):
+            with dask_client(f"tcp://127.0.0.1:{server.port}", connect_timeout=1):
+                pass
+        time.sleep(0.5)  # the abandoned attempt goes on in its thread a little longer
+        with pytest.raises(ValueError):
+            get_client()
+    finally:
+        server.close()
