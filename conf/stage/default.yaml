@@ -18,7 +18,7 @@ floating:
     angularAccelerationRegularization: 1.0e-3
     # an active hand contact's speed over the object (per 10 mm/s), and a table contact
     # that sticks or slides with kinetic friction opposing the slide
-    contactVelocity: 1.0e-1
+    contactVelocity: 1.0
     tableCoulomb: 1.0e+1
   # continuation: task terms first, physics (linMomentum, angMomentum, frictionCone) raised
   schedule:
