@@ -84,7 +84,7 @@ class FrameForces:
             cons.append(self.axis[j] @ fj >= 0)
             if second_cone:
                 cons.append(cp.norm(self.tangent2[j] @ fj)
-                            <= float(mu[j]) * (self.axis2[j] @ fj))
+                            <= float(mu[j]) * (self.axis2[j] @ fj) + big * self.sliding[j])
             cons.append(cp.norm(fj, "inf") <= big * self.active[j])
             cons.append(self.kinetic[j] @ fj == 0)
         total = cp.sum(self.f, axis=0)
