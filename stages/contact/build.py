@@ -35,7 +35,9 @@ def build_model(task: Mapping[str, Any], obj: ObjectModel, goals: Mapping[str, n
         ce_point=goals["ce_point_local"], ce_target=goals["ce_target_world"][ce_frames],
         alpha=float(params["alpha"]) / fscale, eta=float(params["eta"]),
         eps_f=float(params["eps_f"]) * fscale, force_scale=fscale,
-        held_frames=goal_frames if bool(params.get("hold_path", True)) else goal_frames[:0])
+        held_frames=goal_frames if bool(params.get("hold_path", True)) else goal_frames[:0],
+        initial_contacts=np.vstack([contacts, env]) if bool(params.get("hold_path", True))
+        else np.zeros((0, 3)))
 
 
 def force_scale(mass: float, gravity: np.ndarray, goals: Mapping[str, np.ndarray]) -> float:
@@ -60,6 +62,14 @@ def bounds(model: FloatingModel) -> tuple[np.ndarray, np.ndarray]:
         for k in range(3):
             lo[L.P(held) + k] = hi[L.P(held) + k] = pos[:, k]
             lo[L.D(held) + k] = hi[L.D(held) + k] = 0.0
+    if len(model.initial_contacts):
+        # the first frame's contacts are where the task puts them: without this the whole
+        # contact trajectory can slide together (at no contact speed) to where the object is
+        # cradled rather than grasped
+        j = np.arange(model.N)
+        for k in range(3):
+            lo[L.R(np.zeros(model.N, dtype=np.int64), j) + k] = model.initial_contacts[:, k]
+            hi[L.R(np.zeros(model.N, dtype=np.int64), j) + k] = model.initial_contacts[:, k]
     t, j = np.meshgrid(np.arange(model.T), np.arange(model.N), indexing="ij")
     ci = L.C(t.ravel(), j.ravel())
     lo[ci], hi[ci] = 0.0, 1.0

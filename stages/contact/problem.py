@@ -97,6 +97,9 @@ class FloatingModel:
     eps_v: float = 1e-4
     #: frames whose pose is held at the goal (the commanded path): a subset of goal_frames
     held_frames: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    #: (N, 3) contact points held at the first frame (object frame): where the task says the
+    #: fingers (and the table) first touch the object; empty: free
+    initial_contacts: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     @property
     def T(self) -> int:
