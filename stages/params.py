@@ -74,8 +74,6 @@ class FloatingParams:
     rot_scale: float = spec(gt=0.0)
     squeeze: float = spec(ge=0.0)
     c_keep: float = spec(ge=0.0, lt=1.0)
-    #: hold the object on the commanded path at every goal frame (a constraint, not a cost)
-    hold_path: bool = True
     solver: FloatingSolver = field(default_factory=lambda: FloatingSolver(1e-10, 1e-12, 0.5,
                                                                           1e-4))
 
