@@ -235,7 +235,7 @@ def _run_pipeline(cfg: DictConfig, prepared: tuple | None, held: ExitStack) -> R
                   if container["cache"].get("dir") else outputs / "cache")
     run_dir = _inside(_run_dir(container), outputs / "runs", "task.name")
     for name in selected:  # stage names are folders of the cache
-        _inside(cache.entry_dir(name, "0" * 64), cache.root, f"pipeline.stages.{name}")
+        _inside(cache.root / name, cache.root, f"pipeline.stages.{name}")
     _create(outputs, "paths.outputs")
     _create(cache.root, "cache.dir")
     try:

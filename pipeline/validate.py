@@ -117,8 +117,9 @@ def _describe(tp: Any) -> str:
     origin = typing.get_origin(tp)
     if origin in (list, typing.List):
         (inner,) = typing.get_args(tp) or (Any,)
-        return "a list" + ("" if inner is Any else f" of {_describe(inner).split(' ', 1)[-1]}s"
-                           if inner in _TYPE_NAMES else "")
+        # "a number" -> "a list of numbers"
+        return f"a list of {_TYPE_NAMES[inner].split(' ', 1)[1]}s" if inner in _TYPE_NAMES \
+            else "a list"
     if origin in (dict, typing.Dict) or dataclasses.is_dataclass(tp):
         return "a mapping (key: value)"
     return str(tp)

@@ -74,8 +74,7 @@ class FloatingParams:
     rot_scale: float = spec(gt=0.0)
     squeeze: float = spec(ge=0.0)
     c_keep: float = spec(ge=0.0, lt=1.0)
-    solver: FloatingSolver = field(default_factory=lambda: FloatingSolver(1e-10, 1e-12, 0.5,
-                                                                          1e-4))
+    solver: FloatingSolver = spec()
 
 
 @dataclass
@@ -105,8 +104,7 @@ class WholeHandParams:
     iterations: int = spec(ge=1)
     eps: float = spec(gt=0.0)
     lam: float = spec(ge=0.0)
-    solver: WholeHandSolver = field(default_factory=lambda: WholeHandSolver(1e-10, 1e-12, 2.0,
-                                                                            1e-4))
+    solver: WholeHandSolver = spec()
 
 
 @dataclass

@@ -53,6 +53,8 @@ CASES = [
     (["object.inertia=[1,1,3]"], "object.inertia: principal moments must satisfy"),
     (["hand=dlr2", "hand.fingers=[]"], "hand.fingers"),
     (["hand=dlr2", "hand.fingers.0.tip_radius=-0.01"], "hand.fingers[0].tip_radius"),
+    (["hand=dlr2", "hand.fingers.0.lengths=[0.0,0.075]"], "hand.fingers[0].lengths"),
+    (["~stage.floating.solver"], "stage.floating.solver: required"),
     # unknown keys, with + too
     (["+colour=red"], "colour: unknown key"),
     (["+task.colour=red"], "task.colour: unknown key"),

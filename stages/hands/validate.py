@@ -90,11 +90,15 @@ def check_hand(cfg: DictConfig) -> None:
         raise ConfigError("hand.fingers", "required for a reference hand (a list of fingers)")
     for i, f in enumerate(hand.get("fingers") or []):
         k = len(f["axes"])
-        for name in ("lengths", "q_min", "q_max", "tau_max"):
+        if len(f["lengths"]) != k:
+            raise ConfigError(f"hand.fingers[{i}].lengths", f"one length per joint ({k})",
+                              f["lengths"])
+        for name in ("q_min", "q_max"):  # per joint, or per coordinate of a coupled finger
             v = f.get(name)
-            if v is not None and name != "tau_max" and len(v) not in (k, _coordinates(f)):
-                raise ConfigError(f"hand.fingers[{i}].{name}", f"one value per joint ({k})",
-                                  v)
+            if v is not None and len(v) not in (k, _coordinates(f)):
+                raise ConfigError(f"hand.fingers[{i}].{name}",
+                                  f"one value per joint ({k}) or per coordinate "
+                                  f"({_coordinates(f)})", v)
         if f.get("q_min") is not None and f.get("q_max") is not None:
             for j, (lo, hi) in enumerate(zip(f["q_min"], f["q_max"])):
                 if not lo < hi:

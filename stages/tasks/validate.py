@@ -94,10 +94,7 @@ def check_size(cfg: DictConfig) -> None:
         raise ConfigError("task.dt", f"the time step ({where} = {dt:g} s) must be no longer "
                           f"than the shortest motion segment ({shortest:g} s)", task["dt"])
     total = sum(float(seg["duration"]) for seg in task["motion"])
-    if total / dt + 1 > 10 * lim.max_frames:  # before counting segment by segment
-        frames = int(total / dt) + 1
-    else:
-        frames = frames_of(task, dt)
+    frames = frames_of(task, dt)
     if frames > lim.max_frames:
         raise ConfigError("task.dt", f"the motion ({total:g} s at {where} = {dt:g} s) has "
                           f"{frames} frames; at most profile.limits.max_frames = "
