@@ -66,10 +66,22 @@ def main(argv: list[str]) -> None:
 
     from scipy.optimize import least_squares, minimize
 
+    # scipy wants lower < upper: the poses held on the commanded path are left out of its
+    # variables (ours holds them through equal bounds), so all three solve the same problem
+    free = lo < hi
+    x_held = np.clip(x0, lo, hi)
+
+    def full(z):
+        x = x_held.copy()
+        x[free] = z
+        return x
+
+    z0, zlo, zhi = x_held[free], lo[free], hi[free]
     t0 = time.perf_counter()
-    ls = least_squares(lambda z: evaluate(z, False)[0], x0,
-                       jac=lambda z: evaluate(z, True)[1], bounds=(lo, hi), method="trf",
-                       x_scale="jac", max_nfev=400, ftol=1e-10, xtol=1e-12, gtol=1e-12)
+    ls = least_squares(lambda z: evaluate(full(z), False)[0], z0,
+                       jac=lambda z: evaluate(full(z), True)[1][:, free], bounds=(zlo, zhi),
+                       method="trf", x_scale="jac", max_nfev=400, ftol=1e-10, xtol=1e-12,
+                       gtol=1e-12)
     t_ls = time.perf_counter() - t0
     rows.append(("scipy least_squares trf (sparse J)", t_ls, 2 * ls.cost, ls.nfev, ls.status))
 
@@ -86,8 +98,8 @@ def main(argv: list[str]) -> None:
         if time.perf_counter() - t0 > budget:
             raise StopIteration
 
-    res = minimize(f_scalar, x0, method="L-BFGS-B", jac="2-point",
-                   bounds=list(zip(lo, hi)), callback=cb,
+    res = minimize(lambda z: f_scalar(full(z)), z0, method="L-BFGS-B", jac="2-point",
+                   bounds=list(zip(zlo, zhi)), callback=cb,
                    options={"maxiter": 100000, "maxfun": 10**9})
     t_lb = time.perf_counter() - t0
     best["f"] = min(best["f"], float(res.fun))
@@ -96,7 +108,8 @@ def main(argv: list[str]) -> None:
                  best["f"], res.nit, "reached our cost" if reached else
                  f"stopped at {BUDGET:g}x our time ({budget:.1f} s)"))
 
-    print(f"task {task_name}: {model.T} frames, {model.N} contacts, {n} variables; "
+    print(f"task {task_name}: {model.T} frames, {model.N} contacts, {n} variables "
+          f"({int(free.sum())} free, the rest held on the commanded path); "
           f"start cost {f0:.4g}")
     print(f"{'solver':<44} {'seconds':>9} {'final cost':>12} {'iters':>7}  status")
     for name, sec, f, it, st in rows:

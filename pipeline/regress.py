@@ -144,6 +144,9 @@ def write_baseline(result: dict, path: Path, shared: dict) -> None:
         "task": result["task"], "profile": "ci",
         "states": {n: ("ok" if r["state"] in ("computed", "cached") else r["state"])
                    for n, r in result["records"].items()},
+        # a known shortfall says why, in the open
+        "reasons": {n: r["reason"] for n, r in result["records"].items()
+                    if r["state"] not in ("computed", "cached")},
         "metrics": {k: v for k, v in sorted(result["metrics"].items())
                     if not any(fnmatch.fnmatch(k, p) for p in ignore)},
         "tolerances": old.get("tolerances", {}),

@@ -86,8 +86,8 @@ class SegmentConfig:
     duration: float = spec(1.0, gt=0)
     #: time profile of the segment: smooth (quintic, zero velocity and acceleration at the ends)
     profile: str = spec("smooth", choices=("smooth", "linear"))
-    #: goal on every frame of the segment (a path) rather than only at its end (a keyframe);
-    #: None takes the type's default (paths for circle, hemisphere, ee_path)
+    #: the commanded pose on every frame of the segment (default), or (false) only at its
+    #: end, leaving the way there to the plan
     track: Optional[bool] = None
     # translate
     delta: Optional[List[float]] = spec(None, length=3)

@@ -74,6 +74,8 @@ class FloatingParams:
     rot_scale: float = spec(gt=0.0)
     squeeze: float = spec(ge=0.0)
     c_keep: float = spec(ge=0.0, lt=1.0)
+    #: hold the object on the commanded path at every goal frame (a constraint, not a cost)
+    hold_path: bool = True
     solver: FloatingSolver = spec()
 
 

@@ -54,16 +54,10 @@ def assert_plan_physics(a: dict[str, np.ndarray], meta: dict[str, Any], shape: A
     assert np.degrees(so3.quatdist(q[-1], a["goal_quat"][-1])) <= 2.0
 
 
-#: the executability bars of a floating plan (DESIGN 11), used by the tests and benchmarks
-PATH_POS_TOL = 2e-3  # m, at every frame
-PATH_ROT_TOL_DEG = 3.0
-BALANCE_REL = 1e-6  # of the weight (force) and the weight times the largest radius (torque)
-CONTACT_SPEED_MAX = 0.040  # m/s, an active hand contact over the object
-REVERSAL_MAX = 0.5e-3  # m, a back-and-forth of a contact over the object
-SLIDE_STEP = 0.5e-3  # m, a table contact moving more than this in a step slides
-KINETIC_RATIO_MIN = 0.95  # |f_t| >= 0.95 mu f_n while sliding
-KINETIC_ANGLE_MAX_DEG = 15.0  # f_t within this of opposing the slide
-TABLE_POWER_MAX = 1e-9  # W, friction power of the table on the object
+from stages.contact.bars import (BALANCE_REL, CONTACT_SPEED_MAX,  # noqa: E402
+                                 KINETIC_ANGLE_MAX_DEG, KINETIC_RATIO_MIN, PATH_POS_TOL,
+                                 PATH_ROT_TOL_DEG, REVERSAL_MAX, SLIDE_STEP,
+                                 STEP_ROT_SLACK_DEG, TABLE_POWER_MAX)
 
 
 def _angular(q: np.ndarray, dt: float, I: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -99,7 +93,7 @@ def floating_executability(a: dict[str, np.ndarray], meta: dict[str, Any], shape
                                                                 int(dev_r.argmax()))
     step = np.degrees(so3.quatdist(q[1:], q[:-1]))
     commanded = np.degrees(so3.quatdist(a["goal_quat"][1:], a["goal_quat"][:-1]))
-    excess = step - (2 * commanded + 1.0)
+    excess = step - (2 * commanded + STEP_ROT_SLACK_DEG)
     out["step_rotation_max_deg"] = float(step.max(initial=0.0))
     out["step_rotation_excess_deg"] = float(excess.max(initial=-np.inf)) if len(step) else 0.0
     out["step_rotation_frame"] = int(excess.argmax()) + 1 if len(step) else 0

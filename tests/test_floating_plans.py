@@ -12,12 +12,13 @@ from pipeline.app import compose_config
 from pipeline.runner import prepare, run_pipeline
 from stages.geometry.shapes import make_shape
 from stages.viz.scene import read_messages
-from tests.physics import assert_plan_physics
+from tests.physics import assert_plan_physics, floating_executability
 
 pytestmark = pytest.mark.slow
 
 TASKS = ["translate", "vertical_rotate", "rotate_180", "vertical_flip", "pickup_rotate",
-         "draw_triangle", "sphere_rotate_translate", "egg_rotate", "ball_rotate"]
+         "draw_triangle", "sphere_rotate_translate", "egg_rotate", "ball_rotate",
+         "tabletop_rotate_top", "tabletop_rotate_side", "draw_box"]
 
 
 @pytest.fixture
@@ -42,7 +43,12 @@ def test_plan_is_valid(outputs, task, overrides):
     meta = json.loads((entry / "meta.json").read_text())
     with np.load(entry / "artifact.npz", allow_pickle=False) as z:
         a = {k: z[k] for k in z.files}
-    assert_plan_physics(a, meta, make_shape(dict(cfg.object)))
+    shape = make_shape(dict(cfg.object))
+    assert_plan_physics(a, meta, shape)
+    # and executable: the commanded path, exact balance, contacts that move as fingertips
+    # could, a table that only resists (DESIGN 11), all from the arrays alone
+    e = floating_executability(a, meta, shape)
+    assert e["executable"], e
     metrics = json.loads((entry / "metrics.json").read_text())
     assert metrics["valid"] is True and metrics["status"] == "ok"
 

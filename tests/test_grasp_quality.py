@@ -2,6 +2,9 @@
 their constraints, and joint torques against virtual work."""
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -343,3 +346,23 @@ def test_stage_on_a_floating_plan_alone(catalogue_outputs):
     fc = g["force_closure"]
     assert fc.any() and np.all(g["epsilon_l1"][fc] > 0) and np.all(g["epsilon_l1"][~fc] == 0)
     assert metrics["frames_without_force_closure"] == int((~fc).sum())
+
+
+def test_table_forces_stay_in_the_tables_cone(catalogue_outputs):
+    """pickup_rotate lifts a box off the table: its table contacts' optimal forces lie in the
+    cone about the table's +z with the table's mu, not about the box's corner normals."""
+    res = _run(catalogue_outputs, "task=pickup_rotate", "pipeline=floating_grasp")
+    rec = res.records["grasp_quality"]
+    assert rec.state in ("computed", "cached"), rec.reason
+    _, g, _ = _load(rec)
+    plan = res.records["floating"]
+    a = np.load(Path(plan.path) / "artifact.npz", allow_pickle=False)
+    meta = json.loads((Path(plan.path) / "meta.json").read_text())
+    env = a["contact_is_environment"]
+    mu_table = float(meta["contact_mu"][int(np.flatnonzero(env)[0])])
+    f = g["optimal_force_world"][:, env]  # (F, n_env, 3)
+    active = a["contact_c"][g["frame_index"]][:, env] > 0.5
+    assert active.any()
+    fn, ft = f[..., 2], np.linalg.norm(f[..., :2], axis=-1)
+    assert np.all(fn[active] >= -1e-9)
+    assert np.all(ft[active] <= mu_table * fn[active] + 1e-6)

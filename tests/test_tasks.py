@@ -90,8 +90,14 @@ def test_a_circle_returns_to_its_start():
     assert np.allclose(path.pos[-1], path.pos[0], atol=1e-12)
     centre = path.pos[0] - np.array([0.03, 0.0, 0.0])
     assert np.allclose(np.linalg.norm(path.pos - centre, axis=1), 0.03)
-    assert path.goal_mask[path.segment == 0].all()  # a path: every frame of it is a goal
-    assert not path.goal_mask[path.segment == 1][:-1].any()  # a hold: only its end
+    assert path.goal_mask[1:].all()  # the task commands every frame, the hold's too
+    free = dict(c["task"])
+    free["motion"] = [dict(seg, track=False) for seg in c["task"]["motion"]]
+    loose = expand(free)
+    T = len(loose.t)
+    ends = [k for k in range(1, T) if k == T - 1 or loose.segment[k + 1] != loose.segment[k]]
+    # track: false leaves the way to the plan: only each segment's end is a goal
+    assert np.flatnonzero(loose.goal_mask).tolist() == ends
 
 
 def test_hemisphere_sweep_stays_on_the_hemisphere_and_returns_to_the_pole():

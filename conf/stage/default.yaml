@@ -8,12 +8,18 @@ floating:
     linMomentum: 1.0
     angMomentum: 1.0e+3
     forceReg: 1.0e-3
-    frictionCone: 1.0e-2
+    # strong enough that a contact the optimiser scales down (small c, large f) still keeps
+    # its force in the cone: the exact force programme after it has to find a balance there
+    frictionCone: 1.0
     ci_object: 1.0e+6
     ci_environment: 1.0e+6
     floatingContactAccel: 1.0e-7
     accelerationRegularization: 1.0e-5
     angularAccelerationRegularization: 1.0e-3
+    # an active hand contact's speed over the object (per 10 mm/s), and a table contact
+    # that sticks or slides with kinetic friction opposing the slide
+    contactVelocity: 1.0
+    tableCoulomb: 1.0e+1
   # continuation: task terms first, physics (linMomentum, angMomentum, frictionCone) raised
   schedule:
     - {physics: 0.01, iterations: 30, noise: 0.0}
@@ -30,6 +36,10 @@ floating:
   squeeze: 0.5
   # post-processing: a contact with c above this may be kept active to balance a frame
   c_keep: 0.005
+  # the object follows the commanded path: its pose is held at every goal frame (every frame
+  # of a segment unless the segment says track: false), so the plan finds contacts and
+  # forces that realise the task's motion rather than a motion of its own
+  hold_path: true
   solver:
     ftol: 1.0e-10
     gtol: 1.0e-12
@@ -89,6 +99,8 @@ whole_hand:
     floatingContactAccel: 1.0e-7
     accelerationRegularization: 1.0e-5
     angularAccelerationRegularization: 1.0e-3
+    contactVelocity: 0.0
+    tableCoulomb: 0.0
     ci_finger: 1.0e+6
     fingertipSurface: 1.0e+6
     fingerFrictionCone: 1.0e-2

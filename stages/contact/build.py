@@ -34,7 +34,10 @@ def build_model(task: Mapping[str, Any], obj: ObjectModel, goals: Mapping[str, n
         rot_scale=float(params["rot_scale"]), ce_frames=ce_frames,
         ce_point=goals["ce_point_local"], ce_target=goals["ce_target_world"][ce_frames],
         alpha=float(params["alpha"]) / fscale, eta=float(params["eta"]),
-        eps_f=float(params["eps_f"]) * fscale, force_scale=fscale)
+        eps_f=float(params["eps_f"]) * fscale, force_scale=fscale,
+        held_frames=goal_frames if bool(params.get("hold_path", True)) else goal_frames[:0],
+        initial_contacts=np.vstack([contacts, env]) if bool(params.get("hold_path", True))
+        else np.zeros((0, 3)))
 
 
 def force_scale(mass: float, gravity: np.ndarray, goals: Mapping[str, np.ndarray]) -> float:
@@ -46,9 +49,27 @@ def force_scale(mass: float, gravity: np.ndarray, goals: Mapping[str, np.ndarray
 
 
 def bounds(model: FloatingModel) -> tuple[np.ndarray, np.ndarray]:
+    """c in [0, 1]; on the held frames the pose is the commanded one (lower = upper: the
+    solver holds those variables), with the reference orientation at the goal, so the
+    rotation vector is zero there."""
     L = model.layout
     lo = np.full(L.n, -np.inf)
     hi = np.full(L.n, np.inf)
+    held = np.asarray(model.held_frames, dtype=np.int64)
+    if len(held):
+        where = np.searchsorted(model.goal_frames, held)
+        pos = model.goal_pos[where]
+        for k in range(3):
+            lo[L.P(held) + k] = hi[L.P(held) + k] = pos[:, k]
+            lo[L.D(held) + k] = hi[L.D(held) + k] = 0.0
+    if len(model.initial_contacts):
+        # the first frame's contacts are where the task puts them: without this the whole
+        # contact trajectory can slide together (at no contact speed) to where the object is
+        # cradled rather than grasped
+        j = np.arange(model.N)
+        for k in range(3):
+            lo[L.R(np.zeros(model.N, dtype=np.int64), j) + k] = model.initial_contacts[:, k]
+            hi[L.R(np.zeros(model.N, dtype=np.int64), j) + k] = model.initial_contacts[:, k]
     t, j = np.meshgrid(np.arange(model.T), np.arange(model.N), indexing="ij")
     ci = L.C(t.ravel(), j.ravel())
     lo[ci], hi[ci] = 0.0, 1.0

@@ -5,7 +5,7 @@ hold them equal to the registry of term classes, :data:`stages.contact.terms.TER
 #: every floating-contact term, in the order the costs add them
 TERMS = ("task", "ceTracking", "linMomentum", "angMomentum", "forceReg", "frictionCone",
          "ci_object", "ci_environment", "floatingContactAccel", "accelerationRegularization",
-         "angularAccelerationRegularization")
+         "angularAccelerationRegularization", "contactVelocity", "tableCoulomb")
 
 #: the physics terms, whose weight the floating stage's continuation schedule raises
 PHYSICS = ("linMomentum", "angMomentum", "frictionCone")

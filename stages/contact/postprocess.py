@@ -8,7 +8,10 @@
    fraction of a millimetre already), keeping the normal the optimiser used at edges.
 3. With the motion and the contact points fixed, the forces of each frame are a convex
    problem: the Newton-Euler equalities, a second-order friction cone per active contact, and
-   the forces nearest to the optimised ones. A per-frame conic programme (cvxpy, Clarabel)
+   the forces nearest to the optimised ones. A table contact whose material point moves
+   (faster than ``SLIDE_SPEED``: the object's point at the contact, from the frame before to
+   this one) slides, so its friction is kinetic: on the cone's edge and opposing the slide,
+   a linear equality (f_t = -mu f_n v/|v|). The table can then only resist the motion. A per-frame conic programme (cvxpy, Clarabel)
    makes the plan exactly balanced where that is feasible; an exact L1 penalty on the
    equality residual keeps every frame solvable and names the frames where it is not.
 
@@ -16,6 +19,7 @@ The programme is built once with parameters (DPP), so each frame only re-solves.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,12 +27,15 @@ import numpy as np
 from stages.contact.problem import FloatingModel, FloatingState, required_wrench
 from stages.geometry import so3
 
-#: contacts this near the surface may be used by the force solve (m)
-SURFACE_TOL = 1e-3
+from stages.contact.bars import SURFACE_TOL  # noqa: E402  (contacts the force solve may use)
 #: how far outside the surface a snapped contact point is put, along its own normal (m)
 SNAP_OFFSET = 1e-9
 #: weight of the L1 penalty on the Newton-Euler residual (exact once above the multipliers)
 PENALTY = 1e4
+#: a table contact whose material point moves faster than this slides (m/s): far above the
+#: rounding of a point the commanded path holds still (1e-16 m/s), and slow enough that
+#: static friction below it does no measurable work (under 1e-9 W for a newton)
+SLIDE_SPEED = 1e-9
 
 
 @dataclass
@@ -59,18 +66,27 @@ class FrameForces:
         self.tangent = [cp.Parameter((2, 3)) for _ in range(N)]
         self.arm = [cp.Parameter((3, 3)) for _ in range(N)]  # skew(R r_j)
         self.f_ref = cp.Parameter((N, 3))
+        # kinetic friction of a sliding contact, K f = 0 (zero for every other contact)
+        self.kinetic = [cp.Parameter((2, 3)) for _ in range(N)]
         self.wrench = cp.Parameter(6)
         cons = []
         big = 1e4
         self.axis2 = [cp.Parameter(3) for _ in range(N)] if second_cone else []
         self.tangent2 = [cp.Parameter((2, 3)) for _ in range(N)] if second_cone else []
+        # a sliding contact's cone is relaxed (by ``big``): its kinetic equality puts the
+        # force on the cone's edge already, and an interior-point method meets a cone it must
+        # touch exactly only inaccurately
+        self.sliding = cp.Parameter(N, nonneg=True)
         for j in range(N):
             fj = self.f[j]
-            cons.append(cp.norm(self.tangent[j] @ fj) <= float(mu[j]) * (self.axis[j] @ fj))
+            cons.append(cp.norm(self.tangent[j] @ fj)
+                        <= float(mu[j]) * (self.axis[j] @ fj) + big * self.sliding[j])
+            cons.append(self.axis[j] @ fj >= 0)
             if second_cone:
                 cons.append(cp.norm(self.tangent2[j] @ fj)
-                            <= float(mu[j]) * (self.axis2[j] @ fj))
+                            <= float(mu[j]) * (self.axis2[j] @ fj) + big * self.sliding[j])
             cons.append(cp.norm(fj, "inf") <= big * self.active[j])
+            cons.append(self.kinetic[j] @ fj == 0)
         total = cp.sum(self.f, axis=0)
         moment = sum(self.arm[j] @ self.f[j] for j in range(N))
         cons.append(cp.hstack([total, moment / length]) + self.s == self.wrench)
@@ -80,11 +96,17 @@ class FrameForces:
         obj = cp.sum_squares(self.f - self.f_ref) + PENALTY * cp.norm1(self.s)
         self.problem = cp.Problem(cp.Minimize(obj), cons)
 
-    def solve(self, active, axis, tangent, arm, f_ref, wrench, axis2=None, tangent2=None):
+    def solve(self, active, axis, tangent, arm, f_ref, wrench, axis2=None, tangent2=None,
+              kinetic=None):
         import cvxpy as cp
 
         self.active.value = active.astype(float)
+        slides = (np.zeros(self.N, dtype=bool) if kinetic is None
+                  else np.abs(kinetic).reshape(self.N, -1).max(axis=1) > 0)
+        self.sliding.value = slides.astype(float)
         for j in range(self.N):
+            self.kinetic[j].value = (np.zeros((2, 3)) if kinetic is None
+                                     else kinetic[j] * float(active[j]))
             self.axis[j].value = axis[j]
             self.tangent[j].value = tangent[j]
             self.arm[j].value = arm[j]
@@ -95,15 +117,53 @@ class FrameForces:
         self.f_ref.value = f_ref / fs
         self.wrench.value = np.concatenate([wrench[:3], wrench[3:] / self.length]) / fs
         try:
-            self.problem.solve(solver=cp.CLARABEL)
+            with warnings.catch_warnings():
+                # "solution may be inaccurate" is recorded in the frame's status; the
+                # balance residual it leaves is checked against the bound either way
+                warnings.simplefilter("ignore", UserWarning)
+                self.problem.solve(solver=cp.CLARABEL)
         except cp.error.SolverError:
             return None, np.full(6, np.inf), "solver_error"
         if self.f.value is None:
             return None, np.full(6, np.inf), str(self.problem.status)
         f = np.where(active[:, None], self.f.value * fs, 0.0)
+        if kinetic is not None:
+            # a sliding contact's force exactly on its kinetic direction (the equality holds
+            # only to the solver's tolerance, large beside a pencil's light touch): with
+            # K = T + mu d a^T, K a = mu d, so f = f_n (a - T^T K a)
+            for j in np.flatnonzero(slides & active):
+                a, Tj, K = axis[j], tangent[j], kinetic[j]
+                f[j] = float(a @ f[j]) * (a - Tj.T @ (K @ a))
         slack = self.s.value.copy() * fs
         slack[3:] *= self.length
         return f, slack, str(self.problem.status)
+
+
+def sliding_table(model: FloatingModel, state: FloatingState) -> tuple[np.ndarray, np.ndarray]:
+    """(T, N) whether each table contact slides, and (T, N, 3) the tangential velocity of the
+    object's material point at it (world): from the frame before (the one after, at the
+    first frame)."""
+    T, N = model.T, model.N
+    v = np.zeros((T, N, 3))
+    if T > 1 and model.n_env:
+        here = state.w[1:]
+        before = state.p[:-1, None, :] + np.einsum("tab,tjb->tja", state.Rm[:-1], state.r[1:])
+        v[1:] = (here - before) / model.dt
+        nxt = state.p[1, None, :] + np.einsum("ab,jb->ja", state.Rm[1], state.r[0])
+        v[0] = (nxt - state.w[0]) / model.dt
+    v[..., 2] = 0.0  # the table's normal is +z
+    slides = model.is_env[None, :] & (np.linalg.norm(v, axis=-1) > SLIDE_SPEED)
+    return slides, v
+
+
+def kinetic_rows(model: FloatingModel, tangent: np.ndarray, axis: np.ndarray,
+                 slides: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(T, N, 2, 3) K with K f = 0 iff f_t = -mu f_n v/|v| (tangent coordinates), for the
+    sliding contacts; zero rows for the others."""
+    vhat = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-300)
+    d2 = np.einsum("tjka,tja->tjk", tangent, vhat)
+    K = tangent + model.mu[None, :, None, None] * d2[..., :, None] * axis[..., None, :]
+    return np.where(slides[..., None, None], K, 0.0)
 
 
 def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torque: float,
@@ -121,10 +181,11 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
     # fingertip's). A nanometre outside along the optimised point's own normal keeps that
     # normal; on a smooth face it changes nothing but the nanometre.
     closest = closest + SNAP_OFFSET * normal
-    # a table contact can only be used where its point is on the table
-    s0 = FloatingState(model, x)
+    # a table contact can only be used where its point, once on the surface, is on the table
+    s0 = FloatingState(model, L.join(v["p"], v["delta"], v["f"], closest, v["c"]))
     on_table = ~model.is_env[None, :] | (np.abs(s0.w[..., 2] - model.table_height)
                                          <= SURFACE_TOL)
+    c *= on_table  # a table contact off the table cannot push: it is lifted
     used = (v["c"] > c_keep) & on_table
     near = (np.abs(sd) <= SURFACE_TOL) & on_table
     r = np.where((used | near)[..., None], closest, v["r"])
@@ -140,6 +201,8 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
     prog = FrameForces(model.N, model.mu, fscale, model.shape.bounding_radius(),
                        second_cone=second_axes is not None)
     tangent2 = so3.tangent_basis(second_axes) if second_axes is not None else None
+    slides, v_slide = sliding_table(model, state)
+    kinetic = kinetic_rows(model, tangent, axis, slides, v_slide)
     f_new = np.zeros_like(f_opt)
     res_f = np.zeros(model.T)
     res_t = np.zeros(model.T)
@@ -155,7 +218,8 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
         for active in tries:
             f, sl, status = prog.solve(active, axis[t], tangent[t], arms[t], f_opt[t], wrench,
                                        *((second_axes[t], tangent2[t])
-                                         if second_axes is not None else ()))
+                                         if second_axes is not None else (None, None)),
+                                       kinetic=kinetic[t])
             if f is None:
                 continue
             rf, rt = float(np.linalg.norm(sl[:3])), float(np.linalg.norm(sl[3:]))

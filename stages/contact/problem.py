@@ -15,7 +15,7 @@ its variables, by the whole-hand stage.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import numpy as np
 
 from stages.geometry import so3
@@ -92,6 +92,14 @@ class FloatingModel:
     eta: float  # c regulariser inside square roots
     eps_f: float  # smoothing of the tangential force norm (N)
     force_scale: float = 1.0  # typical force of the task (N)
+    #: the speed that contact speeds are measured in (m/s), and the smoothing of |v| (m/s)
+    speed_scale: float = 0.01
+    eps_v: float = 1e-4
+    #: frames whose pose is held at the goal (the commanded path): a subset of goal_frames
+    held_frames: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    #: (N, 3) contact points held at the first frame (object frame): where the task says the
+    #: fingers (and the table) first touch the object; empty: free
+    initial_contacts: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     @property
     def T(self) -> int:

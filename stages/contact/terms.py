@@ -271,7 +271,97 @@ class AngularAccelerationRegularization:
         return tb.residual(s.Ldot.ravel())
 
 
+class ContactVelocity:
+    """Contact-invariant optimisation's contact velocity, c |e_dot|: an active hand contact's
+    velocity over the object (object frame), sqrt(c_t + eta) (r_t - r_{t-1}) / dt, in units
+    of ``speed_scale``. A hand contact that moves over the object is later a fingertip rolling
+    or sliding there, so it must move slowly; a lifted contact (c = 0) moves freely to where
+    it lands next. Environment contacts have their own term (:class:`TableCoulomb`)."""
+
+    name = "contactVelocity"
+
+    def evaluate(self, s: FloatingState, jac: bool) -> Residual:
+        m = s.model
+        L = m.layout
+        if m.T < 2:
+            return TripletBuilder().residual(np.zeros(0))
+        t, j = _grid(m.T - 1, m.N, ~m.is_env)
+        t = t + 1
+        k = 1.0 / (m.dt * m.speed_scale)
+        d = k * (s.r[t, j] - s.r[t - 1, j])
+        sq = s.sqc[t, j]
+        res = sq[:, None] * d
+        tb = TripletBuilder()
+        if jac and len(t):
+            rows = 3 * np.arange(len(t))
+            tb.add(rows, L.C(t, j), d / (2 * sq[:, None]))
+            eye = (k * sq)[:, None, None] * np.eye(3)
+            tb.add(rows, L.R(t, j), eye)
+            tb.add(rows, L.R(t - 1, j), -eye)
+        return tb.residual(res.ravel())
+
+
+class TableCoulomb:
+    """Coulomb consistency of a table contact: the object's material point at the contact
+    either sticks, or slides with kinetic friction opposing the slide. With v the tangential
+    velocity of that material point over the last step (the point r_t of the object, from
+    frame t-1 to t, world) and f_xy, f_z the table force's tangential and normal parts,
+
+        sqrt(c_t + eta) (|v|_s f_xy + mu f_z v) / (force_scale speed_scale),
+
+    |v|_s = sqrt(|v|^2 + eps_v^2) - eps_v (smooth, zero at rest). It vanishes when the point
+    sticks (v = 0, any static force inside the cone) or when f_xy = -mu f_z v/|v| (on the cone
+    edge, opposing the slide), so a passive table can resist the motion but never drive it:
+    its friction power f_xy . v is then -mu f_z |v| <= 0."""
+
+    name = "tableCoulomb"
+
+    def evaluate(self, s: FloatingState, jac: bool) -> Residual:
+        m = s.model
+        L = m.layout
+        if m.T < 2 or not m.n_env:
+            return TripletBuilder().residual(np.zeros(0))
+        t, j = _grid(m.T - 1, m.N, m.is_env)
+        t = t + 1
+        dt = m.dt
+        Rp_r = np.einsum("tab,tb->ta", s.Rm[t - 1], s.r[t, j])  # R_{t-1} r_t
+        v = (s.w[t, j] - s.p[t - 1] - Rp_r) / dt  # (B, 3)
+        vt = v[:, :2]
+        nv = np.sqrt(np.einsum("ba,ba->b", vt, vt) + m.eps_v**2)
+        g = nv - m.eps_v
+        fxy, fz = s.f[t, j, :2], s.f[t, j, 2]
+        mu = m.mu[j]
+        sq = s.sqc[t, j]
+        k = 1.0 / (m.force_scale * m.speed_scale)
+        inner = g[:, None] * fxy + (mu * fz)[:, None] * vt  # (B, 2)
+        res = k * sq[:, None] * inner
+        tb = TripletBuilder()
+        if jac and len(t):
+            rows = 2 * np.arange(len(t))
+            ks = (k * sq)[:, None, None]
+            tb.add(rows, L.C(t, j), k * inner / (2 * sq[:, None]))
+            # forces: d/d f_xy = g I2, d/d f_z = mu v_t
+            df = np.zeros((len(t), 2, 3))
+            df[:, 0, 0] = df[:, 1, 1] = g
+            df[:, :, 2] = mu[:, None] * vt
+            tb.add(rows, L.F(t, j), ks * df)
+            # velocity: d inner / d v_t = f_xy (v_t / |v|_s')^T + mu f_z I2, on x, y of v
+            dv = np.zeros((len(t), 2, 3))
+            dv[:, :, :2] = (fxy[:, :, None] * (vt / nv[:, None])[:, None, :]
+                            + (mu * fz)[:, None, None] * np.eye(2))
+            dv = ks * dv / dt
+            # v dt = p_t + R_t r_t - p_{t-1} - R_{t-1} r_t
+            eye = np.broadcast_to(np.eye(3), (len(t), 3, 3))
+            tb.add(rows, L.P(t), dv @ eye)
+            tb.add(rows, L.P(t - 1), -(dv @ eye))
+            tb.add(rows, L.D(t), dv @ (-so3.skew(s.Rr[t, j]) @ s.Jl[t]))
+            tb.add(rows, L.D(t - 1), dv @ (so3.skew(Rp_r) @ s.Jl[t - 1]))
+            tb.add(rows, L.R(t, j), dv @ (s.Rm[t] - s.Rm[t - 1]))
+        return tb.residual(res.ravel())
+
+
 TERMS = {cls.name: cls for cls in (Task, CeTracking, LinMomentum, AngMomentum, ForceReg,
                                     FrictionCone, CiObject, CiEnvironment, FloatingContactAccel,
                                     AccelerationRegularization,
-                                    AngularAccelerationRegularization)}
+                                    AngularAccelerationRegularization, ContactVelocity,
+                                    TableCoulomb)}

@@ -8,11 +8,17 @@ import numpy as np
 from stages.contact.problem import FloatingModel, FloatingState, required_wrench
 from stages.geometry import so3
 
-SURFACE_TOL = 1e-3  # m
-INACTIVE_TOL = 1e-3  # N
-GOAL_POS_TOL = 2e-3  # m
-GOAL_ROT_TOL_DEG = 2.0
-CONE_SLACK = 1e-6  # solver tolerance on ||f_t|| <= mu f_n
+from stages.contact.bars import (BALANCE_REL, CONE_SLACK, GOAL_POS_TOL, GOAL_ROT_TOL_DEG,
+                                 INACTIVE_TOL, SURFACE_TOL)
+
+
+def exact_force_bound(model: FloatingModel) -> float:
+    g = float(np.linalg.norm(model.gravity))
+    return BALANCE_REL * (model.mass * g if g > 0 else model.force_scale)
+
+
+def exact_torque_bound(model: FloatingModel) -> float:
+    return exact_force_bound(model) * model.shape.bounding_radius()
 
 
 def force_bound(model: FloatingModel) -> float:
@@ -26,8 +32,10 @@ def torque_bound(model: FloatingModel) -> float:
     return force_bound(model) * model.shape.bounding_radius()
 
 
-def check(model: FloatingModel, x: np.ndarray, final_pos: np.ndarray, final_quat: np.ndarray
-          ) -> dict[str, Any]:
+def check(model: FloatingModel, x: np.ndarray, final_pos: np.ndarray, final_quat: np.ndarray,
+          exact: bool = False) -> dict[str, Any]:
+    """The checks of DESIGN 6.1; ``exact`` holds the balance to DESIGN 11's exact bounds
+    rather than the optimiser's convergence figures (1 % of the weight)."""
     s = FloatingState(model, x)
     active = s.c > 0.5
     applied = s.c[..., None] * s.f
@@ -51,8 +59,8 @@ def check(model: FloatingModel, x: np.ndarray, final_pos: np.ndarray, final_quat
     out = {
         "ne_force_max": float(ne_force.max()),
         "ne_torque_max": float(ne_torque.max()),
-        "ne_force_bound": force_bound(model),
-        "ne_torque_bound": torque_bound(model),
+        "ne_force_bound": exact_force_bound(model) if exact else force_bound(model),
+        "ne_torque_bound": exact_torque_bound(model) if exact else torque_bound(model),
         "surface_distance_max": float(surf_all[active].max(initial=0.0)),
         "friction_ratio_max": float(ratio[active].max(initial=0.0)),
         "normal_force_min": float(fn[active].min(initial=0.0)),

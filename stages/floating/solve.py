@@ -87,6 +87,10 @@ def noise(model: FloatingModel, x: np.ndarray, sigma: float, rng: np.random.Gene
     v["f"] += sigma * fscale * rng.normal(size=v["f"].shape)
     v["r"] += sigma * size * rng.normal(size=v["r"].shape)
     v["c"] = np.clip(v["c"] + sigma * rng.normal(size=v["c"].shape), 0.0, 1.0)
+    held = np.asarray(model.held_frames, dtype=np.int64)
+    if len(held):  # a held pose is the commanded one: noise would move the reference
+        before = L.split(x)
+        v["p"][held], v["delta"][held] = before["p"][held], before["delta"][held]
     return L.join(v["p"], v["delta"], v["f"], v["r"], v["c"])
 
 

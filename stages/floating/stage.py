@@ -16,7 +16,8 @@ from pipeline.errors import StageFailed
 from stages.contact.build import build_model
 from stages.contact.postprocess import postprocess
 from stages.contact.problem import FloatingState
-from stages.contact.validity import check, force_bound, torque_bound
+from stages.contact.executability import executability, failures
+from stages.contact.validity import check, exact_force_bound, exact_torque_bound
 from stages.floating import plots
 from stages.floating.scene import write_scene
 from stages.floating.solve import initial_guess, solve
@@ -39,10 +40,10 @@ def run(ctx: Any) -> dict[str, Any]:
     cont = solve(model, x0, params, int(ctx.cfg.seed),
                  float(budget.get("iteration_scale", 1.0)), progress=bar.update)
     bar.close()
-    post = postprocess(model, cont.x, force_bound(model), torque_bound(model),
+    post = postprocess(model, cont.x, exact_force_bound(model), exact_torque_bound(model),
                        float(params["c_keep"]))
     final_pos, final_quat = goals["goal_pos"][-1], goals["goal_quat"][-1]
-    valid = check(model, post.x, final_pos, final_quat)
+    valid = check(model, post.x, final_pos, final_quat, exact=True)
     raw = check(model, cont.x, final_pos, final_quat)
 
     s = FloatingState(model, post.x)
@@ -79,12 +80,17 @@ def run(ctx: Any) -> dict[str, Any]:
     }
     metrics.update({f"cost_{k}": v for k, v in cont.costs.items()})
     metrics.update(valid)
+    exe = executability(model, post.x, goals["goal_pos"], goals["goal_quat"], gmask)
+    metrics.update(exe)
+    metrics["valid"] = bool(valid["valid"] and exe["valid_path"]
+                            and exe["valid_contact_motion"] and exe["valid_table"])
     metrics["converged"] = bool(cont.converged)
-    if not valid["valid"]:
+    if not metrics["valid"]:
         failed = [k for k in ("valid_balance", "valid_contacts", "valid_goal") if not valid[k]]
+        why = ([f"{', '.join(failed)} (frames that cannot be balanced: "
+                f"{post.infeasible_frames[:10]})"] if failed else []) + failures(exe)
         metrics["status"] = "invalid"
-        raise StageFailed("plan invalid: " + ", ".join(failed) +
-                          f" (infeasible frames: {post.infeasible_frames[:10]})", metrics)
+        raise StageFailed("plan invalid: " + "; ".join(why), metrics)
     metrics["status"] = "ok"
     return metrics
 

@@ -52,6 +52,7 @@ def run(ctx: Any) -> dict[str, Any]:
     hand = _hand(entry, a)
     T, N = a["contact_c"].shape
     mu = np.asarray(meta.get("contact_mu") or [meta["mu"]] * N, dtype=float)
+    env = np.asarray(a["contact_is_environment"], dtype=bool)
     stride = max(1, int(budget["stride"]))
     frames = np.unique(np.append(np.arange(0, T, stride), T - 1))
     wrench = required_wrenches(a["t"], a["object_pos"], a["object_quat"], float(meta["mass"]),
@@ -76,7 +77,9 @@ def run(ctx: Any) -> dict[str, Any]:
         ts = time.perf_counter()
         active = a["contact_c"][t] > 0.5
         pts = a["contact_pos_world"][t]
-        nin = -a["contact_normal_world"][t]
+        # a contact's cone axis: into the object for a finger, the table's +z for the table
+        # (the object's normal at a box corner is up to 90 degrees from it)
+        nin = np.where(env[:, None], np.array([0.0, 0.0, 1.0]), -a["contact_normal_world"][t])
         centre = a["object_pos"][t]
         qd = an.quality(pts, nin, centre, active, exact=(n % exact_every == 0 or n == F - 1))
         for k in out:

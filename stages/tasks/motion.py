@@ -148,7 +148,9 @@ def expand(task: Mapping[str, Any], dt_scale: float = 1.0) -> GoalPath:
         P, Q = segment_poses(seg, s, p, q, ce_local)
         track = seg.get("track")
         if track is None:
-            track = seg["type"] in PATH_TYPES
+            # the task says how the object moves: every frame of the segment is commanded,
+            # not only its end (``track: false`` leaves the way there to the plan)
+            track = True
         m = np.full(steps, bool(track))
         m[-1] = True
         pos.extend(P)
