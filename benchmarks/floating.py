@@ -3,7 +3,7 @@
 From the same initial guess and on the same objective (the final continuation step's weights),
 compare: this project's sparse Levenberg-Marquardt; scipy ``least_squares`` (trf, sparse
 Jacobian, bounds); scipy L-BFGS-B with finite-difference gradients, run until it reaches our
-final cost or for 20x our time (``BENCH_BUDGET=60`` for longer). Prints a table.
+final cost or for 60x our time (``BENCH_BUDGET`` sets another multiple). Prints a table.
 
     .venv/bin/python benchmarks/floating.py [task] [overrides ...]
 """
@@ -29,7 +29,7 @@ from stages.tasks.motion import expand  # noqa: E402
 
 
 #: how long L-BFGS-B may run, in multiples of our solve time (BENCH_BUDGET overrides)
-BUDGET = float(__import__("os").environ.get("BENCH_BUDGET", "20"))
+BUDGET = float(__import__("os").environ.get("BENCH_BUDGET", "60"))
 
 
 def main(argv: list[str]) -> None:

@@ -1,5 +1,6 @@
 """The Levenberg-Marquardt solver: its two factorisation orders reach the same minimum, and
-the stall rule stops a slow tail."""
+the stall rule stops a slow tail, and a step too long raises the damping before it is
+shortened."""
 from __future__ import annotations
 
 import numpy as np
@@ -97,3 +98,55 @@ def test_cost_sum_jacobian_is_the_weighted_stack_of_its_terms():
     assert costs["a"] == pytest.approx(2.0 * terms[0].res.r @ terms[0].res.r)
     _, J0, _ = cost.evaluate(None, n, jac=False)
     assert J0 is None
+
+
+def test_no_step_is_longer_than_max_step_in_scaled_variables():
+    """A target 100 scales away: the damping is raised, then the step is shortened, and the
+    solver walks there in steps of at most max_step times the scale."""
+    def evaluate(x, jac):
+        r = x - 100.0
+        return r, (sp.identity(1, format="csr") if jac else None), {}
+
+    steps: list[float] = []
+    res = levenberg_marquardt(evaluate, np.zeros(1), max_iterations=400, x_scale=np.ones(1),
+                              max_step=0.5, callback=lambda it, f, c, s, lam: steps.append(s))
+    assert max(steps) <= 0.5 + 1e-12
+    assert res.x[0] == pytest.approx(100.0, abs=1e-6)
+
+
+def test_a_long_step_raises_the_damping_before_it_is_shortened(monkeypatch):
+    """On the floating problem (egg_rotate, profile=ci, its final weights, from the stage's
+    initial guess), shortening the Gauss-Newton step along its own direction stalls; raising
+    the damping first, as a trust region does, gets much further in the same iterations."""
+    from omegaconf import OmegaConf
+
+    import stages.optim.solver as solver
+    from pipeline.app import compose_config
+    from stages.contact.build import bounds, build_model, variable_scale
+    from stages.contact.problem import FloatingState
+    from stages.floating.solve import initial_guess, make_cost
+    from stages.tasks.model import ObjectModel
+    from stages.tasks.motion import expand
+
+    cfg = OmegaConf.to_container(compose_config(["task=egg_rotate", "profile=ci"]),
+                                 resolve=True)
+    task, params = cfg["task"], cfg["stage"]["floating"]
+    path = expand(task, cfg["profile"]["motion"]["dt_scale"])
+    goals = {**path.arrays(), "goal_acc": path.acceleration()}
+    model = build_model(task, ObjectModel.from_config(cfg["object"]), goals, params)
+    x0 = initial_guess(model, goals, np.asarray(task["contacts"], float).reshape(-1, 3),
+                       np.zeros((0, 3)), params["squeeze"])
+    cost = make_cost(model, params["weights"], 1.0)
+    lo, hi = bounds(model)
+
+    def solve():
+        return solver.levenberg_marquardt(
+            lambda z, jac: cost.evaluate(FloatingState(model, z), model.layout.n, jac), x0,
+            lo, hi, max_iterations=150, x_scale=variable_scale(model),
+            max_step=params["solver"]["max_step"],
+            curvature_floor=params["solver"]["curvature_floor"])
+
+    raised = solve()
+    monkeypatch.setattr(solver, "LONG_STEP_RAISES", 0)
+    shortened = solve()
+    assert raised.cost < shortened.cost / 3

@@ -11,7 +11,11 @@ With ``x_scale`` (a typical magnitude per variable) two safeguards act in scaled
 x / x_scale: the damping diagonal has a floor (``curvature_floor`` times the mean scaled
 curvature), so directions the residuals barely see (a contact sliding along a flat face) are
 damped instead of taking huge steps; and no step moves a variable by more than ``max_step``
-of its scale, so a linearisation is never trusted across a whole object.
+of its scale, so a linearisation is never trusted across a whole object. A step longer than
+that first raises the damping (up to ``LONG_STEP_RAISES`` times, a factor 4 each), as a trust
+region would, and is only then shortened: shortening a Gauss-Newton step keeps its direction,
+which in an ill-conditioned problem is that of its weakest curvature (the floating problem's
+exponential cone penalty, at weight 1, stalled 500 times above its minimum that way).
 """
 from __future__ import annotations
 
@@ -33,6 +37,9 @@ class SolveResult:
     status: str
     history: list[float] = field(default_factory=list)
 
+
+#: how often a step longer than ``max_step`` raises the damping before it is shortened instead
+LONG_STEP_RAISES = 8
 
 Evaluate = Callable[[np.ndarray, bool], tuple[np.ndarray, "sp.csr_matrix | None", dict]]
 
@@ -90,7 +97,7 @@ def levenberg_marquardt(evaluate: Evaluate, x0: np.ndarray, lower: np.ndarray | 
         dp = d[idx][perm]
         gp = g[idx][perm]
         accepted = False
-        for _ in range(30):
+        for tries in range(30):
             A = Hp + sp.diags(lam * dp, format="csc")
             step_f = np.empty(len(idx))
             try:
@@ -108,6 +115,10 @@ def levenberg_marquardt(evaluate: Evaluate, x0: np.ndarray, lower: np.ndarray | 
             if x_scale is not None:
                 big = np.max(np.abs(step) / x_scale)
                 if big > max_step:
+                    if tries < LONG_STEP_RAISES:
+                        # a trust region: more damping turns the step towards the gradient
+                        lam *= 4.0
+                        continue
                     step *= max_step / big
             x_new = np.clip(x + step, lo, hi)
             dx = x_new - x
