@@ -150,3 +150,17 @@ def test_a_long_step_raises_the_damping_before_it_is_shortened(monkeypatch):
     monkeypatch.setattr(solver, "LONG_STEP_RAISES", 0)
     shortened = solve()
     assert raised.cost < shortened.cost / 3
+
+
+def test_block_triplets_place_each_block_at_its_corner():
+    from stages.optim.cost import block_triplets
+
+    rng = np.random.default_rng(0)
+    blocks = rng.normal(size=(4, 2, 3))
+    row0, col0 = np.array([0, 2, 4, 6]), np.array([5, 0, 2, 5])
+    r, c, v = block_triplets(row0, col0, blocks)
+    dense = sp.coo_matrix((v, (r, c)), shape=(8, 8)).toarray()
+    expect = np.zeros((8, 8))
+    for b in range(4):
+        expect[row0[b]:row0[b] + 2, col0[b]:col0[b] + 3] += blocks[b]
+    assert np.array_equal(dense, expect)

@@ -8,6 +8,7 @@ non-convex BVH meshes is not meaningful, so meshes enter as hulls).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any, Sequence
@@ -109,11 +110,12 @@ def query(g1: Any, T1: Any, g2: Any, T2: Any) -> Contact:
 
     res = coal.DistanceResult()
     d = coal.distance(g1, T1, g2, T2, _signed_distance_request(), res)
-    n = np.asarray(res.normal, dtype=float)
-    nn = np.linalg.norm(n)
-    return Contact(-float(d), np.asarray(res.getNearestPoint1(), dtype=float).copy(),
-                   np.asarray(res.getNearestPoint2(), dtype=float).copy(),
-                   n / nn if nn > 0 else n)
+    # np.array copies coal's vectors; the norm by hand: a synthesis or whole-hand solve
+    # makes 10^5 queries, and coal's own distance is a sixth of each
+    n = np.array(res.normal, dtype=float)
+    nn = math.sqrt(float(n @ n))
+    return Contact(-float(d), np.array(res.getNearestPoint1(), dtype=float),
+                   np.array(res.getNearestPoint2(), dtype=float), n / nn if nn > 0 else n)
 
 
 @dataclass

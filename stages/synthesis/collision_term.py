@@ -99,12 +99,19 @@ class Collision:
         if not len(ks):
             return tb.residual(res)
         hits = []
+        poses: dict[tuple[int, int], Any] = {}  # (body id, keyframe): each pose built once
+
+        def pose(body: Any, k: int) -> Any:
+            key = (id(body), k)
+            if key not in poses:
+                poses[key] = col.transform(body.R[k], body.p[k])
+            return poses[key]
+
         for k, j in zip(ks, js):
             a, B = pairs[j]
             A = bodies[a]
             other = B if isinstance(B, Obstacle) else bodies[B]
-            hits.append(col.query(A.geom, col.transform(A.R[k], A.p[k]), other.geom,
-                                  col.transform(other.R[k], other.p[k])))
+            hits.append(col.query(A.geom, pose(A, k), other.geom, pose(other, k)))
         r, d = sqrt_g(np.array([c.penetration for c in hits]), m.eps)
         rows = ks * len(pairs) + js
         res[rows] = r
