@@ -98,6 +98,10 @@ class SynthesisParams:
     density: float = spec(gt=0.0)
     eps: float = spec(gt=0.0)
     lam: float = spec(ge=0.0)
+    #: a design solve stops once its cost falls by less than stall_tol (relative) over
+    #: stall_window steps (0: never)
+    stall_window: int = spec(ge=0)
+    stall_tol: float = spec(ge=0.0)
 
 
 @dataclass

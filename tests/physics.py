@@ -7,6 +7,11 @@ from typing import Any
 
 import numpy as np
 
+# the bars only: every figure below is recomputed here from the arrays, not by the stage
+from stages.contact.bars import (BALANCE_REL, CONTACT_SPEED_MAX, KINETIC_ANGLE_MAX_DEG,
+                                 KINETIC_RATIO_MIN, PATH_POS_TOL, PATH_ROT_TOL_DEG,
+                                 REVERSAL_MAX, SLIDE_STEP, STEP_ROT_SLACK_DEG,
+                                 TABLE_POWER_MAX)
 from stages.geometry import so3
 
 
@@ -53,11 +58,6 @@ def assert_plan_physics(a: dict[str, np.ndarray], meta: dict[str, Any], shape: A
     assert np.linalg.norm(p[-1] - a["goal_pos"][-1]) <= 2e-3
     assert np.degrees(so3.quatdist(q[-1], a["goal_quat"][-1])) <= 2.0
 
-
-from stages.contact.bars import (BALANCE_REL, CONTACT_SPEED_MAX,  # noqa: E402
-                                 KINETIC_ANGLE_MAX_DEG, KINETIC_RATIO_MIN, PATH_POS_TOL,
-                                 PATH_ROT_TOL_DEG, REVERSAL_MAX, SLIDE_STEP,
-                                 STEP_ROT_SLACK_DEG, TABLE_POWER_MAX)
 
 
 def _angular(q: np.ndarray, dt: float, I: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

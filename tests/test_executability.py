@@ -197,3 +197,41 @@ def test_table_friction_that_is_not_kinetic_is_refused(drive):
         assert e["table_power_max"] > 1e-9
     a, meta = _arrays(model, x)
     assert not floating_executability(a, meta, model.shape)["executable"]
+
+
+def test_table_slip_velocity_is_the_material_points_and_zero_when_rolling():
+    """Slid along x, a bottom corner's material point moves with the box; a box rolling
+    about a fixed edge on the table leaves the points on that edge where they are; a contact
+    point moving over a box at rest moves no material point (the contact point's own path is
+    not a slip)."""
+    from stages.contact.problem import table_slip_velocity
+
+    model, x = _pushed_box(kinetic=True)
+    s = FloatingState(model, x)
+    v = table_slip_velocity(model, s)
+    step = np.diff(model.goal_pos, axis=0) / DT
+    for j in np.flatnonzero(model.is_env):
+        assert np.allclose(v[:, j, :2], step[:, :2], atol=1e-9)
+        assert np.all(v[:, j, 2] == 0.0)
+    # rolling about the edge y = 0.03, z = 0 (the box's edge x in [-0.03, 0.03])
+    box = Box(np.array([0.03, 0.03, 0.03]))
+    ang = np.radians(np.linspace(0.0, 20.0, T))
+    q = so3.from_axis_angle(np.array([1.0, 0.0, 0.0]), ang)
+    edge_local = np.array([0.0, 0.03, -0.03])
+    pos = np.array([0.0, 0.03, 0.0]) - so3.rotate(q, np.broadcast_to(edge_local, (T, 3)))
+    model = _model(box, 0, 1, pos)
+    model.goal_quat[:] = q
+    model.q_ref[:] = q
+    xr = model.layout.join(pos, np.zeros((T, 3)), np.zeros((T, 1, 3)),
+                           np.broadcast_to(edge_local, (T, 1, 3)).copy(), np.ones((T, 1)))
+    sr = FloatingState(model, xr)
+    assert np.allclose(sr.w[:, 0], [0.0, 0.03, 0.0], atol=1e-12)  # the edge point stays put
+    assert np.abs(table_slip_velocity(model, sr)).max() <= 1e-9
+    # at rest, the contact point walks 10 mm along the bottom face: no slip
+    model = _model(box, 0, 1, np.tile([0.0, 0.0, 0.03], (T, 1)))
+    walk = np.stack([np.linspace(-0.005, 0.005, T), np.zeros(T), np.full(T, -0.03)], axis=1)
+    xw = model.layout.join(model.goal_pos, np.zeros((T, 3)), np.zeros((T, 1, 3)),
+                           walk[:, None, :], np.ones((T, 1)))
+    sw = FloatingState(model, xw)
+    assert np.ptp(sw.w[:, 0, 0]) > 9e-3
+    assert np.abs(table_slip_velocity(model, sw)).max() <= 1e-12

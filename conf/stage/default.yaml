@@ -84,6 +84,10 @@ synthesis:
   # knot of the penalty g (m), damping of the force fit (m)
   eps: 0.0005
   lam: 0.001
+  # a design solve stops once its cost falls by less than stall_tol (relative) over
+  # stall_window steps: the slow tail of a design the next round grows anyway
+  stall_window: 10
+  stall_tol: 1.0e-3
 whole_hand:
   # term weights (000 "Step 3"): the floating terms, then the hand's; 0 switches a term off.
   # Momentum balance weighs ten times the floating stage's: the hand terms pull against it

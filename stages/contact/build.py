@@ -11,8 +11,10 @@ from stages.tasks.model import ObjectModel, gravity_vector
 
 
 def build_model(task: Mapping[str, Any], obj: ObjectModel, goals: Mapping[str, np.ndarray],
-                params: Mapping[str, Any]) -> FloatingModel:
-    """The floating model of a task, from the motion stage's goal path."""
+                params: Mapping[str, Any], hold_contacts: bool = True) -> FloatingModel:
+    """The floating model of a task, from the motion stage's goal path. With ``hold_path``
+    the object's pose is held at every goal frame and, with ``hold_contacts`` too, the first
+    frame's contacts where the task puts them."""
     contacts = np.asarray(task["contacts"], dtype=float).reshape(-1, 3)
     env = np.asarray(task.get("environment_contacts") or [], dtype=float).reshape(-1, 3)
     table = task.get("table")
@@ -26,6 +28,7 @@ def build_model(task: Mapping[str, Any], obj: ObjectModel, goals: Mapping[str, n
     mu = np.concatenate([np.full(len(contacts), float(task["mu"])),
                          np.full(len(env), float(table["mu"]) if table else 1.0)])
     fscale = force_scale(obj.mass, gravity_vector(task), goals)
+    hold = bool(params.get("hold_path", True))
     return FloatingModel(
         shape=obj.shape, mass=obj.mass, inertia=obj.inertia, gravity=gravity_vector(task),
         dt=dt, q_ref=goals["goal_quat"].copy(), n_hand=len(contacts), n_env=len(env), mu=mu,
@@ -35,8 +38,8 @@ def build_model(task: Mapping[str, Any], obj: ObjectModel, goals: Mapping[str, n
         ce_point=goals["ce_point_local"], ce_target=goals["ce_target_world"][ce_frames],
         alpha=float(params["alpha"]) / fscale, eta=float(params["eta"]),
         eps_f=float(params["eps_f"]) * fscale, force_scale=fscale,
-        held_frames=goal_frames if bool(params.get("hold_path", True)) else goal_frames[:0],
-        initial_contacts=np.vstack([contacts, env]) if bool(params.get("hold_path", True))
+        held_frames=goal_frames if hold else goal_frames[:0],
+        initial_contacts=np.vstack([contacts, env]) if hold and hold_contacts
         else np.zeros((0, 3)))
 
 
@@ -66,10 +69,9 @@ def bounds(model: FloatingModel) -> tuple[np.ndarray, np.ndarray]:
         # the first frame's contacts are where the task puts them: without this the whole
         # contact trajectory can slide together (at no contact speed) to where the object is
         # cradled rather than grasped
-        j = np.arange(model.N)
+        first = L.R(np.zeros(model.N, dtype=np.int64), np.arange(model.N))
         for k in range(3):
-            lo[L.R(np.zeros(model.N, dtype=np.int64), j) + k] = model.initial_contacts[:, k]
-            hi[L.R(np.zeros(model.N, dtype=np.int64), j) + k] = model.initial_contacts[:, k]
+            lo[first + k] = hi[first + k] = model.initial_contacts[:, k]
     t, j = np.meshgrid(np.arange(model.T), np.arange(model.N), indexing="ij")
     ci = L.C(t.ravel(), j.ravel())
     lo[ci], hi[ci] = 0.0, 1.0

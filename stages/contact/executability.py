@@ -27,7 +27,7 @@ import numpy as np
 from stages.contact.bars import (CONTACT_SPEED_MAX, KINETIC_ANGLE_MAX_DEG, KINETIC_RATIO_MIN,
                                  PATH_POS_TOL, PATH_ROT_TOL_DEG, REVERSAL_MAX, SLIDE_STEP,
                                  STEP_ROT_SLACK_DEG, TABLE_POWER_MAX)
-from stages.contact.problem import EZ, FloatingModel, FloatingState
+from stages.contact.problem import EZ, FloatingModel, FloatingState, table_slip_velocity
 from stages.geometry import so3
 
 
@@ -76,10 +76,7 @@ def executability(model: FloatingModel, x: np.ndarray, goal_pos: np.ndarray,
     out.update(table_slides=0, table_slides_kinetic=0, table_power_max=0.0,
                table_power_frame=-1, table_slide_distance=0.0, table_not_kinetic_frame=-1)
     if model.n_env and T > 1:
-        here = s.w[1:]
-        before = s.p[:-1, None, :] + np.einsum("tab,tjb->tja", s.Rm[:-1], s.r[1:])
-        v = (here - before) / dt
-        v = v - np.einsum("tja,a->tj", v, EZ)[..., None] * EZ
+        v = table_slip_velocity(model, s)
         fa = s.c[1:, :, None] * s.f[1:]
         fn = np.einsum("tja,a->tj", fa, EZ)
         ft = fa - fn[..., None] * EZ

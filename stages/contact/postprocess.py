@@ -11,8 +11,8 @@
    the forces nearest to the optimised ones. A table contact whose material point moves
    (faster than ``SLIDE_SPEED``: the object's point at the contact, from the frame before to
    this one) slides, so its friction is kinetic: on the cone's edge and opposing the slide,
-   a linear equality (f_t = -mu f_n v/|v|). The table can then only resist the motion. A per-frame conic programme (cvxpy, Clarabel)
-   makes the plan exactly balanced where that is feasible; an exact L1 penalty on the
+   a linear equality (f_t = -mu f_n v/|v|); the table can then only resist the motion.
+   A per-frame conic programme (cvxpy, Clarabel) makes the plan exactly balanced where that is feasible; an exact L1 penalty on the
    equality residual keeps every frame solvable and names the frames where it is not.
 
 The programme is built once with parameters (DPP), so each frame only re-solves.
@@ -24,10 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stages.contact.problem import FloatingModel, FloatingState, required_wrench
+from stages.contact.bars import SURFACE_TOL  # contacts the force solve may use
+from stages.contact.problem import (FloatingModel, FloatingState, required_wrench,
+                                    table_slip_velocity)
 from stages.geometry import so3
 
-from stages.contact.bars import SURFACE_TOL  # noqa: E402  (contacts the force solve may use)
 #: how far outside the surface a snapped contact point is put, along its own normal (m)
 SNAP_OFFSET = 1e-9
 #: weight of the L1 penalty on the Newton-Euler residual (exact once above the multipliers)
@@ -146,12 +147,10 @@ def sliding_table(model: FloatingModel, state: FloatingState) -> tuple[np.ndarra
     T, N = model.T, model.N
     v = np.zeros((T, N, 3))
     if T > 1 and model.n_env:
-        here = state.w[1:]
-        before = state.p[:-1, None, :] + np.einsum("tab,tjb->tja", state.Rm[:-1], state.r[1:])
-        v[1:] = (here - before) / model.dt
+        v[1:] = table_slip_velocity(model, state)
         nxt = state.p[1, None, :] + np.einsum("ab,jb->ja", state.Rm[1], state.r[0])
         v[0] = (nxt - state.w[0]) / model.dt
-    v[..., 2] = 0.0  # the table's normal is +z
+        v[0, :, 2] = 0.0  # the table's normal is +z
     slides = model.is_env[None, :] & (np.linalg.norm(v, axis=-1) > SLIDE_SPEED)
     return slides, v
 

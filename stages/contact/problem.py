@@ -208,6 +208,17 @@ class FloatingState:
             tb.add(rows, cols, B)
 
 
+def table_slip_velocity(model: FloatingModel, state: FloatingState) -> np.ndarray:
+    """(T-1, N, 3) the tangential velocity (world, z = 0: the table's normal is +z) of the
+    object's material point at each contact over each step: the point r_t of the object,
+    from its place at frame t-1 to its place at frame t. A table contact slides by it."""
+    here = state.w[1:]
+    before = state.p[:-1, None, :] + np.einsum("tab,tjb->tja", state.Rm[:-1], state.r[1:])
+    v = (here - before) / model.dt
+    v[..., 2] = 0.0
+    return v
+
+
 def required_wrench(model: FloatingModel, state: FloatingState) -> tuple[np.ndarray, np.ndarray]:
     """The net contact force (world) and torque about the centre of mass (world) that the
     motion of ``state`` needs: m (x'' - g) and R (I w' + w x I w)."""

@@ -5,11 +5,10 @@ from typing import Any
 
 import numpy as np
 
-from stages.contact.problem import FloatingModel, FloatingState, required_wrench
-from stages.geometry import so3
-
 from stages.contact.bars import (BALANCE_REL, CONE_SLACK, GOAL_POS_TOL, GOAL_ROT_TOL_DEG,
                                  INACTIVE_TOL, SURFACE_TOL)
+from stages.contact.problem import FloatingModel, FloatingState, required_wrench
+from stages.geometry import so3
 
 
 def exact_force_bound(model: FloatingModel) -> float:

@@ -251,7 +251,8 @@ def solve_design(P: PlanInPalm, shape: Any, table: Any, dofs: Sequence[int],
     res = levenberg_marquardt(lambda z, jac: cost.evaluate(SynthesisState(model, z), model.n,
                                                            jac),
                               x0, lo, None, max_iterations=iterations, ftol=1e-10, gtol=1e-14,
-                              stall_window=10, stall_tol=1e-3)
+                              stall_window=int(params["stall_window"]),
+                              stall_tol=float(params["stall_tol"]))
     track, ratio = evaluate_design(model, res.x)
     return Attempt(0, seed, list(dofs), res.cost, track, ratio, res.x, model, variant)
 

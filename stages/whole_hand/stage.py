@@ -77,11 +77,10 @@ def run(ctx: Any) -> dict[str, Any]:
     hand, base_p, base_q = load_hand(provider)
     keys = provider.arrays()
     obj = ObjectModel.from_config(obj_cfg)
-    fm = build_model(task, obj, goals, fparams)
     # the hand takes over where the fingers first touch: its fingertips, not the task's
     # points, are the first frame's contacts (a reference hand reaches a task contact only
-    # approximately), so the first frame's contacts are free here
-    fm.initial_contacts = np.zeros((0, 3))
+    # approximately), so they are free here; the object's path stays held
+    fm = build_model(task, obj, goals, fparams, hold_contacts=False)
     xf = plan_vector(fm, plan)
     Rb = so3.to_matrix(base_q)
     side = 1.0 if float(np.mean((plan["object_pos"] - base_p) @ Rb[:, 2])) >= 0 else -1.0
