@@ -25,11 +25,14 @@ WEIGHT_NAMES: Dict[str, Tuple[str, ...]] = {
     "floating": CONTACT_TERMS,
     "synthesis": ("eeTarget", "fingerContactDistSurface", "fingerLengthRegularization",
                   "fingerMinLengthCost", "jointLimits", "fingerAcceleration", "fingerPositions",
-                  "axisNorm", "jacNull", "torque", "collision"),
+                  "axisNorm", "jacNull", "torque", "jointVelocityLimits", "fingertipFront",
+                  "collision"),
     "whole_hand": CONTACT_TERMS + ("ci_finger", "fingertipSurface", "fingerFrictionCone",
                                    "jacNull", "torque", "fingerAcceleration", "jointLimits",
                                    "jointAcceleration", "ci_object_slippage",
-                                   "ci_finger_slippage", "collision"),
+                                   "ci_finger_slippage", "jointVelocityLimits",
+                                   "jointAccelerationLimits", "fingertipFront", "noSlip",
+                                   "collision"),
 }
 
 
@@ -95,6 +98,9 @@ class SynthesisParams:
     link_radius: float = spec(gt=0.0)
     joint_limit_deg: float = spec(gt=0.0, le=180.0)
     tau_max: float = spec(gt=0.0)
+    #: the designed joints' speed (rad/s) and acceleration (rad/s^2) limits
+    v_max: float = spec(gt=0.0)
+    a_max: float = spec(gt=0.0)
     density: float = spec(gt=0.0)
     eps: float = spec(gt=0.0)
     lam: float = spec(ge=0.0)
@@ -108,6 +114,8 @@ class SynthesisParams:
 class WholeHandParams:
     weights: Dict[str, float] = _weights()
     iterations: int = spec(ge=1)
+    #: collision samples between consecutive frames
+    substeps: int = spec(ge=0, le=16)
     eps: float = spec(gt=0.0)
     lam: float = spec(ge=0.0)
     solver: WholeHandSolver = spec()

@@ -3,6 +3,8 @@ stage's own metrics): Newton-Euler, contacts on the surface and in their frictio
 nothing from lifted contacts, table contacts on the table, the goal reached."""
 from __future__ import annotations
 
+import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -11,8 +13,9 @@ import numpy as np
 from stages.contact.bars import (BALANCE_REL, CONTACT_SPEED_MAX, KINETIC_ANGLE_MAX_DEG,
                                  KINETIC_RATIO_MIN, PATH_POS_TOL, PATH_ROT_TOL_DEG,
                                  REVERSAL_MAX, SLIDE_STEP, STEP_ROT_SLACK_DEG,
-                                 TABLE_POWER_MAX)
+                                 TABLE_POWER_MAX, TIP_ANGLE_MAX_DEG)
 from stages.geometry import so3
+from stages.hands.collision import object_geometry  # the object's own coal shape
 
 
 def assert_plan_physics(a: dict[str, np.ndarray], meta: dict[str, Any], shape: Any) -> None:
@@ -160,4 +163,198 @@ def floating_executability(a: dict[str, np.ndarray], meta: dict[str, Any], shape
         and out["contact_speed_max"] <= CONTACT_SPEED_MAX and out["contact_reversals"] == 0
         and out["table_slides_kinetic"] == out["table_slides"]
         and out["table_power_max"] <= TABLE_POWER_MAX)
+    return out
+
+
+# --- whole-hand plans: pinocchio FK of the exported URDF, coal, the saved arrays ----------
+
+def urdf_hand(entry: Any) -> dict[str, Any]:
+    """What an outsider reads from ``hand.urdf``: the pinocchio model, each independent
+    coordinate's joints with their mimic ratios, every link's collision capsule (the URDF
+    cylinder with hemispherical ends, as the MJCF has it) and every tip sphere, and the
+    joints' velocity limits."""
+    import xml.etree.ElementTree as ET
+
+    import pinocchio as pin
+
+    path = Path(entry) / "hand.urdf"
+    model = pin.buildModelFromUrdf(str(path))
+    root = ET.parse(path).getroot()
+    joints = [j for j in root.findall("joint") if j.get("type") == "revolute"]
+    leaders = [j.get("name") for j in joints if j.find("mimic") is None]
+    drive = np.zeros((model.nq, len(leaders)))  # pinocchio q = drive @ coordinates
+    v_max = np.zeros(model.nq)  # per URDF joint
+    for j in joints:
+        idx = model.idx_qs[model.getJointId(j.get("name"))]
+        mim = j.find("mimic")
+        lead = j.get("name") if mim is None else mim.get("joint")
+        k = leaders.index(lead)
+        drive[idx, k] = 1.0 if mim is None else float(mim.get("multiplier"))
+        v_max[idx] = float(j.find("limit").get("velocity"))
+    bodies = []  # (pinocchio frame id, kind, radius, length, finger)
+    child_of = {j.find("child").get("link"): j.find("parent").get("link")
+                for j in root.findall("joint")}
+    for link in root.findall("link"):
+        name = link.get("name")
+        geo = link.find("collision/geometry")
+        if name == "palm" or geo is None:
+            continue
+        finger = name.rsplit("_", 1)[0]
+        fid = model.getFrameId(name)
+        cyl, sph = geo.find("cylinder"), geo.find("sphere")
+        if cyl is not None:
+            bodies.append((fid, "capsule", float(cyl.get("radius")), float(cyl.get("length")),
+                           finger, child_of.get(name) == "palm"))
+        elif sph is not None:
+            bodies.append((fid, "sphere", float(sph.get("radius")), 0.0, finger, False))
+    return {"model": model, "drive": drive, "v_max": v_max, "bodies": bodies,
+            "leaders": leaders}
+
+
+def _poses(model: Any, q_pin: np.ndarray, frames: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """(S, F, 3, 3), (S, F, 3) placements of the frames, palm frame, for each row of q_pin."""
+    import pinocchio as pin
+
+    data = model.createData()
+    R = np.zeros((len(q_pin), len(frames), 3, 3))
+    p = np.zeros((len(q_pin), len(frames), 3))
+    for s, qs in enumerate(q_pin):
+        pin.framesForwardKinematics(model, data, qs)
+        for k, fid in enumerate(frames):
+            R[s, k] = data.oMf[fid].rotation
+            p[s, k] = data.oMf[fid].translation
+    return R, p
+
+
+def whole_hand_executability(entry: Any, a: dict[str, np.ndarray], meta: dict[str, Any],
+                             shape: Any, table_height: float | None,
+                             samples: int = 8) -> dict[str, Any]:
+    """DESIGN 11's figures for a whole-hand plan from its arrays and ``hand.urdf`` alone:
+    joint steps, speeds and accelerations; penetration at ``samples`` points between frames
+    (q linear, the object's position linear and its orientation by slerp); contacts on the
+    tip's front hemisphere; the true slip of each active contact (the object's material point
+    minus the fingertip's) against its rolling path, and whether each slide is kinetic."""
+    import coal
+
+    h = urdf_hand(entry)
+    model, drive = h["model"], h["drive"]
+    morph = json.loads((Path(entry) / "morphology.json").read_text())
+    q, t = a["q"], a["t"]
+    dt = float(t[1] - t[0])
+    T = len(t)
+    out: dict[str, Any] = {}
+    dq = np.diff(q, axis=0)
+    out["joint_step_max_deg"] = float(np.degrees(np.abs(dq)).max(initial=0.0))
+    speed = np.abs(dq @ drive.T) / dt  # every URDF joint, followers through their mimic
+    out["joint_speed_ratio_max"] = float((speed / h["v_max"][None, :]).max(initial=0.0))
+    a_max = np.concatenate([np.broadcast_to(np.asarray(f["a_max"], float), (len(f["q_min"]),))
+                            for f in morph["fingers"]])
+    qp = np.vstack([q[:1], q, q[-1:]])  # at rest before and after the plan
+    acc = np.abs(qp[2:] - 2 * qp[1:-1] + qp[:-2]) / dt**2
+    out["joint_accel_ratio_max"] = float((acc / a_max[None, :]).max(initial=0.0))
+    # penetration between frames
+    Rb = so3.to_matrix(np.asarray(meta["base_quat"]))
+    bp = np.asarray(meta["base_pos"])
+    s = np.arange(samples + 1) / (samples + 1)
+    tt = np.repeat(np.arange(T - 1), len(s))
+    ss = np.tile(s, T - 1)
+    tt, ss = np.append(tt, T - 1), np.append(ss, 0.0)
+    nxt = np.minimum(tt + 1, T - 1)
+    qs = (1 - ss)[:, None] * q[tt] + ss[:, None] * q[nxt]
+    ps = (1 - ss)[:, None] * a["object_pos"][tt] + ss[:, None] * a["object_pos"][nxt]
+    quat = so3.slerp(a["object_quat"][tt], a["object_quat"][nxt], ss)
+    frames = [b[0] for b in h["bodies"]]
+    R, P = _poses(model, qs @ drive.T, frames)
+    geoms = [coal.Capsule(b[2], b[3]) if b[1] == "capsule" else coal.Sphere(b[2])
+             for b in h["bodies"]]
+    # a URDF cylinder is centred at half the link's length along x, its axis z turned to x
+    rot = so3.to_matrix(so3.from_axis_angle(np.array([0.0, 1.0, 0.0]), np.pi / 2))
+    og = object_geometry(shape)
+    side = 1.0 if float(np.mean((a["object_pos"] - bp) @ Rb[:, 2])) >= 0 else -1.0
+    fixed = [("palm", coal.Halfspace(np.array([0.0, 0.0, side]), 0.0))]
+    if table_height is not None:
+        fixed.append(("table", coal.Halfspace(Rb.T @ np.array([0.0, 0.0, 1.0]),
+                                              float(table_height) - bp[2])))
+    req, res = coal.DistanceRequest(), coal.DistanceResult()
+    req.enable_signed_distance = True
+
+    def tf(Rm: np.ndarray, pv: np.ndarray) -> Any:
+        x = coal.Transform3s()
+        x.setRotation(Rm)
+        x.setTranslation(pv)
+        return x
+
+    def pen(g1, T1, g2, T2) -> float:
+        res.clear()
+        return -float(coal.distance(g1, T1, g2, T2, req, res))
+
+    eye = tf(np.eye(3), np.zeros(3))
+    worst, worst_at = -np.inf, (0, "")
+    for k in range(len(tt)):
+        Tob = tf(Rb.T @ so3.to_matrix(quat[k]), Rb.T @ (ps[k] - bp))
+        tfs = []
+        for b, (fid, kind, rad, L, finger, on_palm) in enumerate(h["bodies"]):
+            if kind == "capsule":
+                tfs.append(tf(R[k, b] @ rot, P[k, b] + R[k, b] @ [0.5 * L, 0.0, 0.0]))
+            else:
+                tfs.append(tf(R[k, b], P[k, b]))
+        for b, body in enumerate(h["bodies"]):
+            cands = [(pen(geoms[b], tfs[b], og, Tob), "object")]
+            for name, g in fixed:
+                if not (name == "palm" and body[5]):
+                    cands.append((pen(geoms[b], tfs[b], g, eye), name))
+            for c in range(b + 1, len(geoms)):
+                if h["bodies"][c][4] != body[4]:
+                    cands.append((pen(geoms[b], tfs[b], geoms[c], tfs[c]), "link"))
+            for v, what in cands:
+                if v > worst:
+                    worst, worst_at = v, (float(tt[k] + ss[k]), what)
+    out["subframe_penetration_max"] = float(worst)
+    out["subframe_penetration_at"] = worst_at
+    # contacts: the fingertip's material point (pinocchio FK of the tip frame), the front
+    # hemisphere, true slip against rolling
+    foc, u = a["finger_of_contact"], a["fingertip_offset_local"]
+    names = [f["name"] for f in morph["fingers"]]
+    tips = [model.getFrameId(f"{names[i]}_tip") for i in foc]
+    Rt, Pt = _poses(model, q @ drive.T, tips)  # (T, Nh, ...)
+    Nh = len(foc)
+    c = a["contact_c"][:, :Nh] > 0.5
+    back = np.degrees(np.arccos(np.clip(u[..., 0] / np.maximum(
+        np.linalg.norm(u, axis=-1), 1e-12), -1.0, 1.0)))
+    out["tip_angle_max_deg"] = float(back[c].max(initial=0.0))
+    # the usable surface: the front hemisphere (90 deg), or all of a sphere
+    usable = np.array([TIP_ANGLE_MAX_DEG if morph["fingers"][i].get("tip_surface", "hemisphere")
+                       == "hemisphere" else 180.0 for i in foc])
+    out["tip_angle_excess_deg"] = float(np.where(c, back - usable[None, :], -180.0).max(
+        initial=-180.0))
+    finger_pt = np.einsum("tjab,tjb->tja", Rt, u) + Pt  # palm frame
+    world = finger_pt @ Rb.T + bp
+    out["tip_contact_distance_max"] = float(np.linalg.norm(
+        world - a["contact_pos_world"][:, :Nh], axis=-1)[c].max(initial=0.0))
+    Ro = so3.to_matrix(a["object_quat"])
+    r = a["contact_pos_local"][:, :Nh]
+    both = c[1:] & c[:-1]
+    obj_move = (np.einsum("tab,tjb->tja", Ro[1:], r[:-1]) + a["object_pos"][1:, None]
+                - np.einsum("tab,tjb->tja", Ro[:-1], r[:-1]) - a["object_pos"][:-1, None])
+    fin_next = (np.einsum("tjab,tjb->tja", Rt[1:], u[:-1]) + Pt[1:]) @ Rb.T + bp
+    fin_move = fin_next - world[:-1]
+    n = a["contact_normal_world"][:-1, :Nh]
+    slip = obj_move - fin_move
+    slip_t = slip - np.einsum("tja,tja->tj", slip, n)[..., None] * n
+    sl = np.linalg.norm(slip_t, axis=-1) * both
+    roll = np.linalg.norm(np.diff(r, axis=0), axis=-1) * both
+    out["sliding_per_contact"] = sl.sum(axis=0).tolist()
+    out["rolling_per_contact"] = roll.sum(axis=0).tolist()
+    f = a["contact_force_world"][:-1, :Nh]
+    fn = -np.einsum("tja,tja->tj", f, n)  # the outward normal n: the finger pushes along -n
+    ft = f + fn[..., None] * n
+    mu = np.asarray(meta["contact_mu"])[None, :Nh]
+    slides = both & (np.linalg.norm(slip_t, axis=-1) > SLIDE_STEP)
+    ftn = np.linalg.norm(ft, axis=-1)
+    cosang = -np.einsum("tja,tja->tj", ft, slip_t) / np.maximum(
+        ftn * np.linalg.norm(slip_t, axis=-1), 1e-300)
+    kinetic = (ftn >= KINETIC_RATIO_MIN * mu * fn) & (
+        cosang >= np.cos(np.radians(KINETIC_ANGLE_MAX_DEG)))
+    out["finger_slides"] = int(slides.sum())
+    out["finger_slides_kinetic"] = int((slides & kinetic).sum())
     return out

@@ -1,7 +1,9 @@
 """Whole-hand plans of the acceptance tasks, on the designed hand and on reference hands:
 the floating physics holds with the fingertips as the contacts, the fingertips are on the
 contacts, nothing penetrates, joints and torques keep their limits, slip is reported. Checked
-from the entry's files (the URDF-independent kinematics of morphology.json, coal, the arrays).
+from the entry's files (the URDF-independent kinematics of morphology.json, coal, the arrays),
+and executability (DESIGN 11) from pinocchio FK of the exported hand.urdf and coal at points
+between the frames (tests/physics.py).
 """
 from __future__ import annotations
 
@@ -12,14 +14,17 @@ import numpy as np
 import pytest
 
 from pipeline.app import compose_config
+from pipeline.regress import BASELINES, catalogue
 from pipeline.runner import prepare, run_pipeline
+from stages.contact.bars import (JOINT_STEP_MAX_DEG, PENETRATION_TOL, ROLLING_SLIDE_MAX,
+                                 TIP_TOL)
 from stages.geometry import so3
 from stages.geometry.shapes import make_shape
 from stages.hands import collision as col
 from stages.hands.kinematics import finger_fk, point_jacobian, tip_point
 from stages.hands.morphology import Hand
 from stages.viz.scene import read_messages
-from tests.physics import assert_plan_physics
+from tests.physics import assert_plan_physics, whole_hand_executability
 
 pytestmark = pytest.mark.slow
 
@@ -106,6 +111,49 @@ def test_whole_hand_plan_is_valid(catalogue_outputs, task, hand):
                                      col.transform(B.R, B.p)).penetration <= 1e-3
     assert metrics["valid"] is True and metrics["status"] == "ok"
     assert metrics["slip_object_total"] >= 0 and metrics["slip_finger_total"] >= 0
+    assert_executable(Path(rec.path), a, meta, cfg)
+
+
+def assert_executable(entry: Path, a: dict, meta: dict, cfg) -> dict:
+    """DESIGN 11 from the artifact and hand.urdf alone; returns the figures."""
+    shape = make_shape(dict(cfg.object))
+    table = float(cfg.task.table.height) if cfg.task.get("table") is not None else None
+    e = whole_hand_executability(entry, a, meta, shape, table)
+    assert e["joint_step_max_deg"] <= JOINT_STEP_MAX_DEG, e
+    assert e["joint_speed_ratio_max"] <= 1.0 and e["joint_accel_ratio_max"] <= 1.0, e
+    assert e["subframe_penetration_max"] <= PENETRATION_TOL, e
+    assert e["tip_angle_excess_deg"] <= 0.0, e
+    assert e["tip_contact_distance_max"] <= TIP_TOL, e
+    assert e["finger_slides_kinetic"] == e["finger_slides"], e
+    # the stage reports the same sliding and rolling as the independent check
+    metrics = json.loads((entry / "metrics.json").read_text())
+    assert np.allclose(metrics["sliding_per_contact"], e["sliding_per_contact"], atol=1e-6)
+    assert np.allclose(metrics["rolling_per_contact"], e["rolling_per_contact"], atol=1e-6)
+    return e
+
+
+def test_every_designed_hand_plan_is_executable(catalogue_outputs):
+    """The catalogue on the designed hand: at least 20 of 23 whole-hand plans valid, each of
+    them executable by the independent check; the others are known shortfalls that the
+    baselines record; on at least 15 tasks the fingertips roll (true sliding under 10 mm per
+    contact)."""
+    valid, rolling, short = [], [], []
+    for task in catalogue():
+        cfg, result = run(catalogue_outputs, task, "designed")
+        rec = result.records["whole_hand"]
+        if rec.state not in ("computed", "cached"):
+            base = json.loads((BASELINES / f"{task}.json").read_text())
+            assert base.get("states", {}).get("whole_hand") == "failed", (task, rec.reason)
+            short.append(task)
+            continue
+        a, meta, metrics, _ = load(Path(rec.path))
+        assert_plan_physics(a, meta, make_shape(dict(cfg.object)))
+        e = assert_executable(Path(rec.path), a, meta, cfg)
+        valid.append(task)
+        if max(e["sliding_per_contact"], default=0.0) < ROLLING_SLIDE_MAX:
+            rolling.append(task)
+    assert len(valid) >= 20, f"valid: {valid}; short: {short}"
+    assert len(rolling) >= 15, f"rolling: {rolling}"
 
 
 def test_scene_has_link_frames_and_force_arrows(catalogue_outputs):

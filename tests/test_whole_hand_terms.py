@@ -75,9 +75,10 @@ def test_floating_terms_on_the_whole_hand_state(name):
     assert check_jacobian(fun, x, h=1e-7, scale=np.ones_like(x)) <= 1e-5
 
 
+@pytest.mark.parametrize("substeps", [0, 2], ids=["frames", "between-frames"])
 @pytest.mark.parametrize("shape", [Sphere(0.03), Box(np.array([0.03, 0.02, 0.025]))],
                          ids=lambda s: s.kind)
-def test_collision_jacobian_includes_the_moving_object(shape):
+def test_collision_jacobian_includes_the_moving_object(shape, substeps):
     from stages.hands import collision as col
 
     for seed in range(3):
@@ -93,7 +94,7 @@ def test_collision_jacobian_includes_the_moving_object(shape):
         table = FixedBody("table", col.halfspace([0, 0, 1], 0.0), plane=(np.array([0, 0, 1.0]),
                                                                         0.0))
         model.obstacles = [table]
-        term = Collision(col.object_geometry(shape), shape.bounding_radius())
+        term = Collision(col.object_geometry(shape), shape.bounding_radius(), substeps)
         fun = _fun(term, model)
         r, J = fun(x)
         assert np.any(r > 0)

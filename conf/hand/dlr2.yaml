@@ -7,7 +7,8 @@
 # the palm's extra degree of freedom held fixed, finger bases 120 mm apart across the palm
 # (the thumb opposite three fingers 40 mm apart), fingers pointing along the palm normal (+z)
 # at zero angles and flexing towards the palm centre, fingertip hemispheres of 12 mm radius,
-# link radius 10 mm. Joint 0 is abduction, joint 1 proximal flexion, joints 2 and 3 the
+# link radius 10 mm, joint speed and acceleration limits of 6 rad/s and 200 rad/s^2 (the data
+# sheet used here gives none; these are what its brushless drives do at least). Joint 0 is abduction, joint 1 proximal flexion, joints 2 and 3 the
 # coupled medial and distal flexion (coordinate 2).
 name: dlr2
 kind: reference
@@ -28,6 +29,8 @@ fingers:
     q_min: [-37.0, -55.0, -20.0]
     q_max: [37.0, 75.0, 105.0]
     tau_max: [1.8, 1.8, 1.8]
+    v_max: [6.0, 6.0, 6.0]
+    a_max: [200.0, 200.0, 200.0]
     link_radius: 0.010
     tip_radius: 0.012
   - name: fore
@@ -42,6 +45,8 @@ fingers:
     q_min: [-37.0, -55.0, -20.0]
     q_max: [37.0, 75.0, 105.0]
     tau_max: [1.8, 1.8, 1.8]
+    v_max: [6.0, 6.0, 6.0]
+    a_max: [200.0, 200.0, 200.0]
     link_radius: 0.010
     tip_radius: 0.012
   - name: middle
@@ -56,6 +61,8 @@ fingers:
     q_min: [-37.0, -55.0, -20.0]
     q_max: [37.0, 75.0, 105.0]
     tau_max: [1.8, 1.8, 1.8]
+    v_max: [6.0, 6.0, 6.0]
+    a_max: [200.0, 200.0, 200.0]
     link_radius: 0.010
     tip_radius: 0.012
   - name: ring
@@ -70,5 +77,7 @@ fingers:
     q_min: [-37.0, -55.0, -20.0]
     q_max: [37.0, 75.0, 105.0]
     tau_max: [1.8, 1.8, 1.8]
+    v_max: [6.0, 6.0, 6.0]
+    a_max: [200.0, 200.0, 200.0]
     link_radius: 0.010
     tip_radius: 0.012

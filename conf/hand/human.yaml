@@ -8,7 +8,8 @@
 # l3 = middle + distal; the other digits' segment fractions from the anthropometric
 # literature (Buchholz, Armstrong and Goldstein 1992, quoted, not re-checked here); digit
 # bases at the wrist, spread across the breadth (fractions of HB along x); the D-H base frame
-# of every digit is the palm frame; no coupling; torque limits of 2 N m.
+# of every digit is the palm frame; no coupling; torque limits of 2 N m; joint speed and
+# acceleration limits of 6 rad/s and 200 rad/s^2 (well within a human finger's).
 name: human
 kind: reference
 # the DAG stage that provides this hand
@@ -20,6 +21,8 @@ density: 1100.0
 link_radius: 0.008
 tip_radius: 0.008
 tau_max: 2.0
+v_max: 6.0
+a_max: 200.0
 dh:
   theta_offset_deg: [90.0, 0.0, 0.0, 0.0, 0.0]
   alpha_deg: [-90.0, 90.0, -90.0, 0.0, 0.0]

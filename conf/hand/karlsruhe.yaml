@@ -13,13 +13,18 @@
 # same finger turned by 0, -120 and +120 degrees about the z axis of C_h. Not stated in 002
 # and chosen here: joint ranges of +-90 degrees (+-135 for the third joint, which 002's egg
 # grasp needs: its fingertips close to 35 mm from the hand axis), joint torque limits of
-# 0.5 N m, link radius 8 mm.
+# 0.5 N m, link radius 8 mm, joint speed and acceleration limits of 6 rad/s and 200 rad/s^2.
+# 002 describes hemispherical fingertips; at 002's egg contacts on the equator no pose of
+# this model touches within 90 degrees of the tip's axis (the nearest is 119 degrees, over
+# every joint range up to +-180 degrees for the third joint), so the fingertips are modelled
+# here as full spheres, usable all round (tip_surface: sphere).
 name: karlsruhe
 kind: reference
 # the DAG stage that provides this hand
 stage: reference_hand
 density: 1200.0
 palm_radius: 0.06
+tip_surface: sphere
 fingers:
   - name: finger1
     base_pos: [0.0, 0.05, -0.08]
@@ -31,6 +36,8 @@ fingers:
     q_min: [-90.0, -90.0, -135.0]
     q_max: [90.0, 90.0, 135.0]
     tau_max: [0.5, 0.5, 0.5]
+    v_max: [6.0, 6.0, 6.0]
+    a_max: [200.0, 200.0, 200.0]
     link_radius: 0.008
     tip_radius: 0.010
   - name: finger2
@@ -43,6 +50,8 @@ fingers:
     q_min: [-90.0, -90.0, -135.0]
     q_max: [90.0, 90.0, 135.0]
     tau_max: [0.5, 0.5, 0.5]
+    v_max: [6.0, 6.0, 6.0]
+    a_max: [200.0, 200.0, 200.0]
     link_radius: 0.008
     tip_radius: 0.010
   - name: finger3
@@ -55,5 +64,7 @@ fingers:
     q_min: [-90.0, -90.0, -135.0]
     q_max: [90.0, 90.0, 135.0]
     tau_max: [0.5, 0.5, 0.5]
+    v_max: [6.0, 6.0, 6.0]
+    a_max: [200.0, 200.0, 200.0]
     link_radius: 0.008
     tip_radius: 0.010

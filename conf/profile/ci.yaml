@@ -6,7 +6,7 @@ floating:
   iteration_scale: 1.0
 synthesis:
   # keyframes at least (contact changes are always keyframes)
-  keyframes: 6
+  keyframes: 12
   iteration_scale: 1.0
 whole_hand:
   iteration_scale: 1.0

@@ -8,7 +8,7 @@ floating:
   iteration_scale: 1.0
 synthesis:
   # keyframes at least (contact changes are always keyframes)
-  keyframes: 8
+  keyframes: 12
   iteration_scale: 1.0
 whole_hand:
   iteration_scale: 1.0

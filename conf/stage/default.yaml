@@ -60,6 +60,10 @@ synthesis:
     axisNorm: 1.0
     jacNull: 1.0e+1
     torque: 1.0e-3
+    # the joints move from keyframe to keyframe within their speed limit; contacts on the
+    # front hemisphere of the tip
+    jointVelocityLimits: 1.0e+2
+    fingertipFront: 1.0e+2
   # design loop: joints per finger at the start and at most; multi-start count
   start_joints: 2
   max_joints: 5
@@ -80,6 +84,10 @@ synthesis:
   link_radius: 0.006
   joint_limit_deg: 150.0
   tau_max: 1.0
+  # joint speed (rad/s) and acceleration (rad/s^2) limits of the designed joints: what a
+  # small servo-driven finger joint does
+  v_max: 6.0
+  a_max: 200.0
   density: 1200.0
   # knot of the penalty g (m), damping of the force fit (m)
   eps: 0.0005
@@ -116,7 +124,15 @@ whole_hand:
     jointAcceleration: 1.0e-8
     ci_object_slippage: 1.0e-2
     ci_finger_slippage: 1.0e-2
+    # the hand's drives: joint speed and acceleration limits; contacts on the tip's front
+    # hemisphere; fingertips that roll rather than slide (per 10 mm/s of slip)
+    jointVelocityLimits: 1.0e+4
+    jointAccelerationLimits: 1.0e+4
+    fingertipFront: 1.0e+4
+    noSlip: 1.0
   iterations: 150
+  # collision samples between consecutive frames (the validity check takes eight)
+  substeps: 2
   # knot of the penalty g (m), damping of the force fit (m)
   eps: 0.0005
   lam: 0.001

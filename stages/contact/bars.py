@@ -1,4 +1,5 @@
-"""The quality bars of a floating-contact plan, in one place (DESIGN 6.1 and 11). The stages
+"""The quality bars of a contact plan, floating or whole-hand, in one place (DESIGN 6.1, 6.3
+and 11). The stages
 judge their plans by them, and the tests' independent checks (tests/physics.py) read them
 from here, so a bar cannot differ between what a stage claims and what is tested."""
 
@@ -31,3 +32,22 @@ KINETIC_RATIO_MIN = 0.95
 KINETIC_ANGLE_MAX_DEG = 15.0
 #: the table's friction power on the object, at most (a passive table only resists)
 TABLE_POWER_MAX = 1e-9  # W
+
+# --- whole-hand plans (DESIGN 6.3 and 11) -----------------------------------------------
+#: the fingertip point within this of its contact
+TIP_TOL = 1e-3  # m
+#: no body penetrates another by more than this, at a frame or between frames
+PENETRATION_TOL = 1e-3  # m
+#: points checked between consecutive frames (q linear, the object's pose interpolated)
+SUBFRAME_SAMPLES = 8
+#: joint positions within their limits up to this
+LIMIT_TOL = 0.01  # rad
+#: no joint turns more than this in one frame, whatever its speed limit
+JOINT_STEP_MAX_DEG = 30.0
+#: an active contact at most this far from the fingertip's axis (its front hemisphere; a
+#: fingertip that is a full sphere is usable all round)
+TIP_ANGLE_MAX_DEG = 90.0
+#: solver tolerance on the fingertip friction ratio
+FINGER_CONE_SLACK = 1e-6
+#: the rolling fingertip: true sliding per contact over a task below this counts as rolling
+ROLLING_SLIDE_MAX = 10e-3  # m

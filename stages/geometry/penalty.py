@@ -49,3 +49,12 @@ def limit_residuals(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, eps: float
     r1, d1 = sqrt_g(x - hi, eps)
     r2, d2 = sqrt_g(lo - x, eps)
     return np.concatenate([r1, r2]), np.concatenate([d1, -d2])
+
+
+#: margins of the penalty terms that keep a plan inside a bar (joint rate limits, the
+#: fingertip's front hemisphere): a term aims RATE_MARGIN of its limit below it, or
+#: FRONT_MARGIN of the tip radius in front of the tip's equator, so that the soft knot of g
+#: (RATE_EPS, dimensionless) leaves the bar itself held
+RATE_MARGIN = 0.05
+FRONT_MARGIN = 0.05
+RATE_EPS = 0.02

@@ -3,7 +3,10 @@ MJCF through MuJoCo's MjSpec, and the pinocchio model built from the URDF.
 
 Link i of a finger is a capsule along its x axis from its joint to the next joint; the tip is
 a sphere of ``tip_radius`` centred at the end of the last link, with a frame / site
-``<finger>_tip`` there. Inertias come from capsules of the hand's density.
+``<finger>_tip`` there; its usable surface is the front hemisphere (+x of the last link).
+Inertias come from capsules of the hand's density. A joint's speed limit is the URDF's
+``velocity``; MuJoCo has no speed or acceleration limit of its own, so the MJCF carries both
+as ``<custom><numeric name="<joint>_limits" data="v_max a_max"/>`` for a controller to read.
 """
 from __future__ import annotations
 
@@ -39,6 +42,12 @@ def joint_names(hand: Hand) -> list[str]:
 def _joint_limits(f, i: int) -> tuple[float, float]:
     a, b = f.q_min[f.source[i]] * f.ratio[i], f.q_max[f.source[i]] * f.ratio[i]
     return (min(a, b), max(a, b))
+
+
+def _rate_limits(f, i: int) -> tuple[float, float]:
+    """Joint i's speed and acceleration limits, from its coordinate's through the coupling."""
+    k, r = f.source[i], abs(float(f.ratio[i]))
+    return float(f.v_max[k]) * r, float(f.a_max[k]) * r
 
 
 def _leader(f, i: int) -> int | None:
@@ -91,7 +100,8 @@ def to_urdf(hand: Hand) -> str:
             ET.SubElement(j, "axis", xyz=_fmt(f.axes[i]))
             lo, hi = _joint_limits(f, i)
             ET.SubElement(j, "limit", lower=f"{lo:.12g}", upper=f"{hi:.12g}",
-                          effort=f"{f.tau_max[f.source[i]]:.12g}", velocity="10")
+                          effort=f"{f.tau_max[f.source[i]]:.12g}",
+                          velocity=f"{_rate_limits(f, i)[0]:.12g}")
             lead = _leader(f, i)
             if lead is not None:
                 ET.SubElement(j, "mimic", joint=f"{f.name}_j{lead}",
@@ -138,6 +148,7 @@ def to_mjcf(hand: Hand) -> str:
             body.add_joint(name=f"{f.name}_j{i}", type=mujoco.mjtJoint.mjJNT_HINGE,
                            axis=f.axes[i].tolist(), range=[float(lo), float(hi)],
                            limited=mujoco.mjtLimited.mjLIMITED_TRUE)
+            spec.add_numeric(name=f"{f.name}_j{i}_limits", data=list(_rate_limits(f, i)))
             lead = _leader(f, i)
             if lead is not None:  # a coupled joint follows its leader
                 spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1=f"{f.name}_j{i}",

@@ -4,12 +4,18 @@ Convention (that of 002's Karlsruhe finger, eq. 5.3): the base frame of a finger
 palm at ``base_pos``/``base_quat`` (palm frame). Joint i turns about ``axes[i]``, a unit
 vector in the frame of link i-1 (the finger's base frame for the first joint), at the end of
 link i-1; link i then extends ``lengths[i]`` along its own x axis. The fingertip is a
-hemisphere of ``tip_radius`` centred at the end of the last link; links are capsules of
-``link_radius``. Angles in rad, lengths in m, torques in N m.
+hemisphere of ``tip_radius`` centred at the end of the last link, usable on its front (the
+half about the last link's +x axis); a finger may instead have a full sphere as its tip
+(``tip_surface: sphere``), usable all round. Links are capsules of ``link_radius``. Angles in rad, lengths in m, torques in N m.
 
 Joints may be coupled (the DLR Hand II's medial and distal joints turn 1:1): joint i's angle
 is ``ratio[i] * q[source[i]]``; the finger's degrees of freedom are its independent
 coordinates q, to which limits and torque limits refer.
+
+Every coordinate also has a speed limit ``v_max`` (rad/s) and an acceleration limit ``a_max``
+(rad/s^2): what the finger's drive can do. Without them a finger gets ``V_MAX`` and ``A_MAX``,
+what a small servo-driven finger joint does (a hobby or Dynamixel-class servo turns at 5-7
+rad/s under load).
 """
 from __future__ import annotations
 
@@ -18,7 +24,14 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from stages.contact.bars import TIP_ANGLE_MAX_DEG
 from stages.geometry import so3
+
+#: a joint's speed and acceleration limits when its hand names none
+V_MAX = 6.0  # rad/s
+A_MAX = 200.0  # rad/s^2
+#: a fingertip's usable surface: its front hemisphere, or all of its sphere
+TIP_SURFACES = ("hemisphere", "sphere")
 
 
 @dataclass
@@ -35,6 +48,9 @@ class Finger:
     tip_radius: float = 0.01
     source: np.ndarray | None = None  # (k,) dof index driving each joint
     ratio: np.ndarray | None = None  # (k,) joint angle per unit of its dof
+    v_max: np.ndarray | float = V_MAX  # (dof,) speed limits
+    a_max: np.ndarray | float = A_MAX  # (dof,) acceleration limits
+    tip_surface: str = "hemisphere"  # or "sphere"
 
     def __post_init__(self) -> None:
         self.base_pos = np.asarray(self.base_pos, dtype=float).reshape(3)
@@ -56,10 +72,22 @@ class Finger:
         self.q_min = np.broadcast_to(np.asarray(self.q_min, dtype=float), (n,)).copy()
         self.q_max = np.broadcast_to(np.asarray(self.q_max, dtype=float), (n,)).copy()
         self.tau_max = np.broadcast_to(np.asarray(self.tau_max, dtype=float), (n,)).copy()
+        self.v_max = np.broadcast_to(np.asarray(self.v_max, dtype=float), (n,)).copy()
+        self.a_max = np.broadcast_to(np.asarray(self.a_max, dtype=float), (n,)).copy()
+        if self.tip_surface not in TIP_SURFACES:
+            raise ValueError(f"finger {self.name}: tip_surface must be one of "
+                             f"{', '.join(TIP_SURFACES)}")
+        if np.any(self.v_max <= 0) or np.any(self.a_max <= 0):
+            raise ValueError(f"finger {self.name}: speed and acceleration limits must be > 0")
         if np.any(self.lengths < 0):
             raise ValueError(f"finger {self.name}: negative link length")
         if np.any(self.q_min > self.q_max):
             raise ValueError(f"finger {self.name}: joint limits with q_min > q_max")
+
+    @property
+    def tip_angle_max_deg(self) -> float:
+        """How far from the last link's axis a contact on the tip may lie."""
+        return TIP_ANGLE_MAX_DEG if self.tip_surface == "hemisphere" else 180.0
 
     @property
     def dof(self) -> int:
@@ -108,6 +136,14 @@ class Hand:
     def tau_max(self) -> np.ndarray:
         return np.concatenate([f.tau_max for f in self.fingers])
 
+    @property
+    def v_max(self) -> np.ndarray:
+        return np.concatenate([f.v_max for f in self.fingers])
+
+    @property
+    def a_max(self) -> np.ndarray:
+        return np.concatenate([f.a_max for f in self.fingers])
+
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "density": self.density, "palm_radius": self.palm_radius,
                 "notes": self.notes,
@@ -115,6 +151,8 @@ class Hand:
                              "base_quat": f.base_quat.tolist(), "axes": f.axes.tolist(),
                              "lengths": f.lengths.tolist(), "q_min": f.q_min.tolist(),
                              "q_max": f.q_max.tolist(), "tau_max": f.tau_max.tolist(),
+                             "v_max": f.v_max.tolist(), "a_max": f.a_max.tolist(),
+                             "tip_surface": f.tip_surface,
                              "link_radius": f.link_radius, "tip_radius": f.tip_radius,
                              "source": f.source.tolist(), "ratio": f.ratio.tolist()}
                             for f in self.fingers]}
@@ -143,7 +181,10 @@ class Hand:
                 axes=f["axes"], lengths=f["lengths"],
                 q_min=conv(np.asarray(f.get("q_min", -np.pi), dtype=float)),
                 q_max=conv(np.asarray(f.get("q_max", np.pi), dtype=float)),
-                tau_max=f.get("tau_max", 1.0), link_radius=float(f.get("link_radius", 0.008)),
+                tau_max=f.get("tau_max", 1.0), v_max=f.get("v_max", V_MAX),
+                a_max=f.get("a_max", A_MAX),
+                tip_surface=str(f.get("tip_surface", d.get("tip_surface", "hemisphere"))),
+                link_radius=float(f.get("link_radius", 0.008)),
                 tip_radius=float(f.get("tip_radius", 0.01)), source=f.get("source"),
                 ratio=f.get("ratio")))
         return cls(name=str(d.get("name", "hand")), fingers=fingers,

@@ -33,8 +33,13 @@ class FingerConfig:
     q_min: Optional[List[float]] = None
     q_max: Optional[List[float]] = None
     tau_max: Optional[List[float]] = spec(None, items=POSITIVE)
+    #: joint speed (rad/s) and acceleration (rad/s^2) limits per coordinate
+    v_max: Optional[List[float]] = spec(None, items=POSITIVE)
+    a_max: Optional[List[float]] = spec(None, items=POSITIVE)
     link_radius: float = spec(0.008, gt=0.0)
     tip_radius: float = spec(0.01, gt=0.0)
+    #: the fingertip's usable surface
+    tip_surface: Optional[str] = spec(None, choices=("hemisphere", "sphere"))
 
 
 @dataclass
@@ -70,6 +75,9 @@ class HandConfig:
     link_radius: Optional[float] = spec(None, gt=0.0)
     tip_radius: Optional[float] = spec(None, gt=0.0)
     tau_max: Optional[float] = spec(None, gt=0.0)
+    v_max: Optional[float] = spec(None, gt=0.0)
+    a_max: Optional[float] = spec(None, gt=0.0)
+    tip_surface: Optional[str] = spec(None, choices=("hemisphere", "sphere"))
     dh: Optional[DHTable] = None
     digits: Optional[Dict[str, DigitConfig]] = None
 
@@ -93,6 +101,11 @@ def check_hand(cfg: DictConfig) -> None:
         if len(f["lengths"]) != k:
             raise ConfigError(f"hand.fingers[{i}].lengths", f"one length per joint ({k})",
                               f["lengths"])
+        for name in ("v_max", "a_max", "tau_max"):
+            v = f.get(name)
+            if v is not None and len(v) != _coordinates(f):
+                raise ConfigError(f"hand.fingers[{i}].{name}",
+                                  f"one value per coordinate ({_coordinates(f)})", v)
         for name in ("q_min", "q_max"):  # per joint, or per coordinate of a coupled finger
             v = f.get(name)
             if v is not None and len(v) not in (k, _coordinates(f)):

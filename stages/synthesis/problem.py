@@ -20,6 +20,10 @@ sparse Jacobian:
     jacNull                     sqrt(c) (f - J alpha) / F    (the part of the planned force f
                                 the joints cannot produce; alpha = (J^T J + lambda^2 I)^-1 J^T f)
     torque                      sqrt(c) J^T f / tau_max      (the static joint torques)
+    jointVelocityLimits         sqrt(g(|q_{k+1} - q_k| / ((t_{k+1} - t_k) v_max) - (1 - m)))
+                                (the drives can move the finger from keyframe to keyframe)
+    fingertipFront              sqrt(c) sqrt(g(m - u_x / r_tip))   (contacts on the front
+                                hemisphere of the tip)
 
 jacNull enters squared (000 sums the norm itself; the square is smooth at zero and vanishes
 where 000's term does). For torque, 000 solves F = X alpha with X's columns the force a unit
@@ -33,7 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stages.geometry.penalty import limit_residuals, sqrt_g
+from stages.geometry.penalty import (FRONT_MARGIN, RATE_EPS, RATE_MARGIN, limit_residuals,
+                                     sqrt_g)
 from stages.hands.controllability import null_residual
 from stages.hands.kinematics import (finger_fk, morphology_jacobians, point_jacobian,
                                      tip_jacobian_derivatives, tip_point)
@@ -67,6 +72,7 @@ class SynthesisModel:
     forces: np.ndarray | None = None  # (K, N, 3) planned contact forces, palm frame
     force_scale: float = 1.0  # N
     lam: float = 1e-3  # damping of the least-squares force fit (m)
+    v_max: float = 6.0  # the joints' speed limit (rad/s)
 
     @property
     def K(self) -> int:
@@ -379,7 +385,55 @@ class Torque:
         return tb.residual(np.concatenate(rs))
 
 
+class JointVelocityLimits:
+    name = "jointVelocityLimits"
+
+    def evaluate(self, s: SynthesisState, jac: bool) -> Residual:
+        m = s.model
+        rs, tb, row = [], TripletBuilder(), 0
+        if m.K < 2:
+            return tb.residual(np.zeros(0))
+        h = np.diff(m.times)
+        for i, (v, o) in enumerate(zip(s.vars, s.offs)):
+            k = m.fingers[i].joints
+            scale = 1.0 / (h[:, None] * m.v_max)  # (K-1, 1)
+            x = ((v["q"][1:] - v["q"][:-1]) * scale).ravel()
+            bound = np.full(x.shape, 1.0 - RATE_MARGIN)
+            r, d = limit_residuals(x, -bound, bound, RATE_EPS)
+            rs.append(r)
+            if jac:
+                n = len(x)
+                kk = np.repeat(np.arange(m.K - 1), k)
+                a = np.tile(np.arange(k), m.K - 1)
+                sc = np.repeat(scale[:, 0], k)
+                for frame, coef in ((kk, -1.0), (kk + 1, 1.0)):
+                    cols = o["q"] + k * frame + a
+                    tb.add(row + np.arange(n), cols, (d[:n] * coef * sc)[:, None, None])
+                    tb.add(row + n + np.arange(n), cols, (d[n:] * coef * sc)[:, None, None])
+            row += len(r)
+        return tb.residual(np.concatenate(rs))
+
+
+class FingertipFront:
+    name = "fingertipFront"
+
+    def evaluate(self, s: SynthesisState, jac: bool) -> Residual:
+        m = s.model
+        rs, tb, row = [], TripletBuilder(), 0
+        for i, (v, o) in enumerate(zip(s.vars, s.offs)):
+            r_tip = m.fingers[i].tip_radius
+            w = np.sqrt(np.clip(m.c[:, i], 0.0, 1.0))
+            r, d = sqrt_g(FRONT_MARGIN - v["u"][:, 0] / r_tip, RATE_EPS)
+            rs.append(w * r)
+            if jac:
+                blk = np.zeros((m.K, 1, 3))
+                blk[:, 0, 0] = -w * d / r_tip
+                tb.add(row + np.arange(m.K), o["u"] + 3 * np.arange(m.K), blk)
+            row += m.K
+        return tb.residual(np.concatenate(rs))
+
+
 TERMS = {cls.name: cls for cls in (EeTarget, FingerContactDistSurface,
                                     FingerLengthRegularization, FingerMinLengthCost,
                                     JointLimits, FingerAcceleration, FingerPositions, AxisNorm,
-                                    JacNull, Torque)}
+                                    JacNull, Torque, JointVelocityLimits, FingertipFront)}

@@ -241,7 +241,8 @@ def solve_design(P: PlanInPalm, shape: Any, table: Any, dofs: Sequence[int],
                                                                     palm_radius, rng, variant)
     model = SynthesisModel(specs, P.times, P.targets, P.c, l_min=float(params["l_min"]),
                            palm_radius=palm_radius, eps=float(params["eps"]), forces=P.forces,
-                           force_scale=force_scale, lam=float(params["lam"]))
+                           force_scale=force_scale, lam=float(params["lam"]),
+                           v_max=float(params["v_max"]))
     obst = obstacles(P, shape, table)
     cost = make_cost(params["weights"], obst)
     x0 = model.join(blocks)
@@ -337,14 +338,15 @@ def design_loop(P: PlanInPalm, shape: Any, table: Any, params: Mapping[str, Any]
     return best, attempts
 
 
-def to_hand(best: Attempt, palm_radius: float, density: float) -> Hand:
+def to_hand(best: Attempt, palm_radius: float, density: float, v_max: float,
+            a_max: float) -> Hand:
     model = best.model
     fingers = []
     for i, v in enumerate(model.split(best.x)):
         spec = model.fingers[i]
         fingers.append(Finger(spec.name, v["b"], spec.base_quat, v["a"], np.maximum(v["l"], 0),
                               spec.q_min, spec.q_max, spec.tau_max, spec.link_radius,
-                              spec.tip_radius))
+                              spec.tip_radius, v_max=v_max, a_max=a_max))
     return Hand("designed", fingers, density=density, palm_radius=palm_radius)
 
 

@@ -72,7 +72,8 @@ def run(ctx: Any) -> dict[str, Any]:
     best, attempts = design_loop(P, shape, task.get("table"), params, palm_radius, force_scale,
                                  int(ctx.cfg.seed), float(budget["iteration_scale"]),
                                  mapper=_mapper(), log=ctx.log)
-    hand = to_hand(best, palm_radius, float(params["density"]))
+    hand = to_hand(best, palm_radius, float(params["density"]), float(params["v_max"]),
+                   float(params["a_max"]))
     q = keyframe_q(best)
     pts_palm = contact_points(best)
     Rb = so3.to_matrix(base_q)

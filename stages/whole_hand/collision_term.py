@@ -3,6 +3,13 @@ g(penetration) at every frame, as residuals sqrt(g(pen)). Bodies: the fingers' c
 and tip spheres, the object (its pose is a variable), the palm half-space (a finger's first
 link starts on it and is left out) and the table or any other fixed obstacle.
 
+The bodies are checked at every frame and at ``substeps`` points between consecutive frames,
+so that no link sweeps through the object from one frame to the next unseen. Between frames
+t and t+1, at s in (0, 1), the hand is at q = (1 - s) q_t + s q_{t+1} and the object at
+p = (1 - s) p_t + s p_{t+1}, orientation exp((1 - s) delta_t + s delta_{t+1}) slerp(q_ref,t,
+q_ref,t+1, s): the interpolation of the problem's own variables, so a sample's derivatives
+are those of a frame, split (1 - s) and s between the two frames.
+
 Penetrations come from coal with witness points and the normal n from body 1 to body 2; with
 the witnesses held in their bodies (the envelope theorem), d pen = n . (d w_1 - d w_2). A
 witness on finger link l moves with the joints up to l, d w = sum_m w_m x (w - o_m) dtheta_m;
@@ -19,7 +26,34 @@ from stages.geometry import so3
 from stages.geometry.penalty import sqrt_g
 from stages.hands import collision as col
 from stages.optim.cost import Residual, TripletBuilder
+from stages.hands.kinematics import finger_fk
 from stages.whole_hand.problem import WholeHandState, coupling_matrix
+
+
+@dataclass
+class Samples:
+    """Where the collision term looks: sample k is at (1 - s_k) frame a_k + s_k frame b_k."""
+
+    a: np.ndarray
+    b: np.ndarray
+    s: np.ndarray
+
+    @classmethod
+    def between(cls, T: int, substeps: int) -> "Samples":
+        """Every frame, then ``substeps`` evenly spaced points inside every step."""
+        s_in = np.arange(1, substeps + 1) / (substeps + 1)
+        a = np.concatenate([np.arange(T), np.repeat(np.arange(T - 1), substeps)])
+        s = np.concatenate([np.zeros(T), np.tile(s_in, max(T - 1, 0))])
+        b = np.minimum(np.where(s > 0, a + 1, a), T - 1)
+        return cls(a, b, s)
+
+    def __len__(self) -> int:
+        return len(self.s)
+
+    def mix(self, x: np.ndarray) -> np.ndarray:
+        """(1 - s) x_a + s x_b for per-frame values x (T, ...)."""
+        w = self.s.reshape((-1,) + (1,) * (x.ndim - 1))
+        return (1 - w) * x[self.a] + w * x[self.b]
 
 
 @dataclass
@@ -40,18 +74,19 @@ class FixedBody:
 class Collision:
     name = "collision"
 
-    def __init__(self, object_geom: Any, object_radius: float) -> None:
+    def __init__(self, object_geom: Any, object_radius: float, substeps: int = 0) -> None:
         self.object_geom = object_geom
         self.object_radius = float(object_radius)
+        self.substeps = int(substeps)
         self._static: tuple | None = None
 
     @staticmethod
-    def _link_blocks(s: WholeHandState, finger: int, items: list) -> np.ndarray:
+    def _link_blocks(s: WholeHandState, chains: list, finger: int, items: list) -> np.ndarray:
         """coef . d w / d q_finger (B, dof) for witnesses w on the finger's links: items of
-        (link, frame, witness, coef); joint m moves a point on link l >= m by
+        (link, sample, witness, coef); joint m moves a point on link l >= m by
         w_m x (w - o_m), so the row is w_m . ((w - o_m) x coef)."""
         f = s.model.hand.fingers[finger]
-        st = s.chains[finger]
+        st = chains[finger]
         link = np.minimum(np.array([it[0] for it in items]), f.joints - 1)
         t = np.array([it[1] for it in items])
         W = np.array([it[2] for it in items])
@@ -79,54 +114,66 @@ class Collision:
     def evaluate(self, s: WholeHandState, jac: bool) -> Residual:
         m = s.model
         fs = s.floating
+        fm = m.floating
         Rb, bp = m.base_R, m.base_p
         slices = m.hand.q_slices()
         eye = col.transform(np.eye(3), np.zeros(3))
-        # every body at every frame: R (T, B, 3, 3), P (T, B, 3)
-        bodies = col.chain_bodies(m.hand.fingers, s.chains, slice(None))
+        smp = Samples.between(m.T, self.substeps)
+        K = len(smp)
+        if self.substeps:
+            qs = smp.mix(s.q)
+            chains = [finger_fk(f, qs[:, sl]) for f, sl in zip(m.hand.fingers, slices)]
+            delta = smp.mix(fs.delta)
+            q_ref = so3.slerp(fm.q_ref[smp.a], fm.q_ref[smp.b], smp.s)
+            R_obj = so3.to_matrix(so3.mul(so3.exp(delta), q_ref))
+            Jl = so3.left_jacobian(delta)
+            p_world = smp.mix(fs.p)
+        else:
+            chains, R_obj, Jl, p_world = s.chains, fs.Rm, fs.Jl, fs.p
+        # every body at every sample: R (K, B, 3, 3), P (K, B, 3)
+        bodies = col.chain_bodies(m.hand.fingers, chains, slice(None))
         obs_pairs, ia, ib = self._pairs(m, bodies)
         nb = len(bodies)
         R = np.stack([b.R for b in bodies], axis=1)
         P = np.stack([b.p for b in bodies], axis=1)
         rad = np.array([b.radius for b in bodies])
-        # broad phase for every frame and pair at once: bounding spheres, planes
+        # broad phase for every sample and pair at once: bounding spheres, planes
         near_pair = (np.linalg.norm(P[:, ia] - P[:, ib], axis=2)
-                     <= rad[ia] + rad[ib] + m.eps)  # (T, pairs)
-        p_obj = (fs.p - bp) @ Rb  # (T, 3), palm frame
+                     <= rad[ia] + rad[ib] + m.eps)  # (K, pairs)
+        p_obj = (p_world - bp) @ Rb  # (K, 3), palm frame
         near_obj = (np.linalg.norm(P - p_obj[:, None], axis=2)
-                    <= rad + self.object_radius + m.eps)  # (T, B)
-        near_fix = np.zeros((m.T, len(obs_pairs)), dtype=bool)
+                    <= rad + self.object_radius + m.eps)  # (K, B)
+        near_fix = np.zeros((K, len(obs_pairs)), dtype=bool)
         for k, (a, ob) in enumerate(obs_pairs):
             near_fix[:, k] = ~ob.far(P[:, a], rad[a], m.eps)
-        per_frame = len(ia) + nb + len(obs_pairs)
-        # near pairs: (row, coal result, body A, body B or None, frame if B is the object
-        # else -1, frame)
+        per_sample = len(ia) + nb + len(obs_pairs)
+        # near pairs: (row, coal result, body A, body B or None, whether B is the object,
+        # sample)
         near: list[tuple] = []
         TA: dict[tuple[int, int], Any] = {}
 
-        def tr(t: int, a: int) -> Any:
-            if (t, a) not in TA:
-                TA[(t, a)] = col.transform(R[t, a], P[t, a])
-            return TA[(t, a)]
+        def tr(k: int, a: int) -> Any:
+            if (k, a) not in TA:
+                TA[(k, a)] = col.transform(R[k, a], P[k, a])
+            return TA[(k, a)]
 
-        for t, k in zip(*np.nonzero(near_pair)):
-            A, B = bodies[ia[k]], bodies[ib[k]]
-            near.append((t * per_frame + k, col.query(A.geom, tr(t, ia[k]), B.geom,
-                                                      tr(t, ib[k])), A, B, -1, t))
+        for k, i in zip(*np.nonzero(near_pair)):
+            A, B = bodies[ia[i]], bodies[ib[i]]
+            near.append((k * per_sample + i, col.query(A.geom, tr(k, ia[i]), B.geom,
+                                                       tr(k, ib[i])), A, B, False, k))
         T_obj: dict[int, Any] = {}
-        for t, a in zip(*np.nonzero(near_obj)):
-            if t not in T_obj:
-                T_obj[t] = col.transform(Rb.T @ fs.Rm[t], p_obj[t])
-            near.append((t * per_frame + len(ia) + a,
-                         col.query(bodies[a].geom, tr(t, a), self.object_geom, T_obj[t]),
-                         bodies[a], None, t, t))
-        for t, k in zip(*np.nonzero(near_fix)):
-            a, ob = obs_pairs[k]
-            near.append((t * per_frame + len(ia) + nb + k,
-                         col.query(bodies[a].geom, tr(t, a), ob.geom, eye), bodies[a], None,
-                         -1, t))
-        row0 = m.T * per_frame
-        res = np.zeros(row0)
+        for k, a in zip(*np.nonzero(near_obj)):
+            if k not in T_obj:
+                T_obj[k] = col.transform(Rb.T @ R_obj[k], p_obj[k])
+            near.append((k * per_sample + len(ia) + a,
+                         col.query(bodies[a].geom, tr(k, a), self.object_geom, T_obj[k]),
+                         bodies[a], None, True, k))
+        for k, i in zip(*np.nonzero(near_fix)):
+            a, ob = obs_pairs[i]
+            near.append((k * per_sample + len(ia) + nb + i,
+                         col.query(bodies[a].geom, tr(k, a), ob.geom, eye), bodies[a], None,
+                         False, k))
+        res = np.zeros(K * per_sample)
         tb = TripletBuilder()
         if not near:
             return tb.residual(res)
@@ -136,30 +183,41 @@ class Collision:
         res[rows] = r
         if jac:
             per_finger: dict[int, list] = {}
-            obj_rows, obj_t, obj_p, obj_d = [], [], [], []
-            for (row, c, A, B, t_obj, t), dk in zip(near, d):
+            obj_rows, obj_k, obj_p, obj_d = [], [], [], []
+            for (row, c, A, B, on_obj, k), dk in zip(near, d):
                 if dk == 0.0:
                     continue
-                per_finger.setdefault(A.finger, []).append((A.link, t, c.point1,
+                per_finger.setdefault(A.finger, []).append((A.link, k, c.point1,
                                                             dk * c.normal, row))
                 if B is not None:  # the other body's witness moves the other way
-                    per_finger.setdefault(B.finger, []).append((B.link, t, c.point2,
+                    per_finger.setdefault(B.finger, []).append((B.link, k, c.point2,
                                                                 -dk * c.normal, row))
-                elif t_obj >= 0:  # the object's witness moves with the object's pose
+                elif on_obj:  # the object's witness moves with the object's pose
                     n_w = Rb @ (dk * c.normal)
-                    lever = Rb @ c.point2 + bp - fs.p[t]
+                    lever = Rb @ c.point2 + bp - p_world[k]
                     obj_rows.append(row)
-                    obj_t.append(t)
+                    obj_k.append(k)
                     obj_p.append(-n_w)
-                    obj_d.append(n_w @ so3.skew(lever) @ fs.Jl[t])
+                    obj_d.append(n_w @ so3.skew(lever) @ Jl[k])
+            # a sample's derivative goes (1 - s) to frame a and s to frame b
+            split = ((smp.a, 1.0 - smp.s), (smp.b, smp.s))
             for i, items in per_finger.items():
-                blocks = self._link_blocks(s, i, items)
-                tb.add(np.array([it[4] for it in items]),
-                       m.Q(np.array([it[1] for it in items]), slices[i].start),
-                       blocks[:, None, :])
+                blocks = self._link_blocks(s, chains, i, items)
+                ks = np.array([it[1] for it in items])
+                rws = np.array([it[4] for it in items])
+                for frame, wgt in split:
+                    w = wgt[ks]
+                    keep = w > 0
+                    tb.add(rws[keep], m.Q(frame[ks][keep], slices[i].start),
+                           (w[keep, None] * blocks[keep])[:, None, :])
             if obj_rows:
-                L = m.floating.layout
-                ts = np.array(obj_t)
-                tb.add(np.array(obj_rows), L.P(ts), np.array(obj_p)[:, None, :])
-                tb.add(np.array(obj_rows), L.D(ts), np.array(obj_d)[:, None, :])
+                L = fm.layout
+                ks = np.array(obj_k)
+                rws = np.array(obj_rows)
+                bp_, bd_ = np.array(obj_p), np.array(obj_d)
+                for frame, wgt in split:
+                    w = wgt[ks]
+                    keep = w > 0
+                    tb.add(rws[keep], L.P(frame[ks][keep]), (w[keep, None] * bp_[keep])[:, None, :])
+                    tb.add(rws[keep], L.D(frame[ks][keep]), (w[keep, None] * bd_[keep])[:, None, :])
         return tb.residual(res)

@@ -11,13 +11,24 @@ from stages.contact.problem import FloatingModel, FloatingState
 from stages.contact.terms import TERMS as FLOATING_TERMS
 from stages.geometry import so3
 from stages.hands import collision as col
-from stages.hands.analysis import track_ik
+from stages.hands import rolling
+from stages.hands.analysis import REACH_TOL, ik_batch, track_ik
 from stages.hands.kinematics import finger_fk
+from stages.hands.morphology import Finger
 from stages.optim.cost import CostSum, check_weights
 from stages.optim.solver import SolveResult, levenberg_marquardt
 from stages.whole_hand.collision_term import Collision, FixedBody
 from stages.whole_hand.problem import WholeHandModel, WholeHandState
 from stages.whole_hand.terms import HAND_TERMS, floating_terms
+
+#: the least x-component (of the tip radius, before normalising) of a starting contact point
+#: on the fingertip
+FRONT_START = 0.3
+#: a keyframe pose whose contact is within this of the tip's axis starts a contact span as
+#: it is
+FRONT_ANGLE_START_DEG = 75.0
+#: a rolled start is used where the rolling equations hold to this (m/s)
+ROLL_RESIDUAL_MAX = 1e-4
 
 #: every term of the whole-hand cost: the floating-contact terms, the hand's, the collision term
 TERM_NAMES = (*FLOATING_TERMS, *HAND_TERMS, Collision.name)
@@ -44,7 +55,8 @@ def fixed_bodies(base_R: np.ndarray, base_p: np.ndarray, table: Mapping[str, Any
     return out
 
 
-def make_cost(model: WholeHandModel, weights: Mapping[str, float]) -> CostSum:
+def make_cost(model: WholeHandModel, weights: Mapping[str, float], substeps: int = 0
+              ) -> CostSum:
     check_weights(weights, TERM_NAMES)
     cost = CostSum()
     fm = model.floating
@@ -57,7 +69,7 @@ def make_cost(model: WholeHandModel, weights: Mapping[str, float]) -> CostSum:
         cost.add(term, w)
     for name, cls in HAND_TERMS.items():
         cost.add(cls(), float(weights.get(name, 0.0)))
-    cost.add(Collision(col.object_geometry(fm.shape), fm.shape.bounding_radius()),
+    cost.add(Collision(col.object_geometry(fm.shape), fm.shape.bounding_radius(), substeps),
              float(weights.get(Collision.name, 0.0)))
     return cost
 
@@ -72,12 +84,35 @@ def contact_targets(model: WholeHandModel, xf: np.ndarray) -> np.ndarray:
     return (centres - model.base_p) @ model.base_R
 
 
+def frontal_start(f: Finger, centre: np.ndarray, normal: np.ndarray, q_key: np.ndarray,
+                  rng: np.random.Generator, starts: int = 32) -> np.ndarray:
+    """A pose putting the fingertip centre on ``centre`` (palm frame) with the contact, on the
+    side ``-normal`` of the tip, on the tip's front hemisphere: the keyframe pose q_key where
+    it already is (within FRONT_ANGLE_START_DEG of the tip's axis), else of the IK solutions
+    from random starts that reach, the one whose contact is nearest the tip's axis."""
+    cand = np.vstack([q_key, f.q_min + (f.q_max - f.q_min) * rng.uniform(size=(starts, f.dof))])
+    q, err = ik_batch(f, centre, cand)
+    st = finger_fk(f, q)
+    # the contact direction in the last link's frame is -R_tip^T n; its angle from +x
+    cos = -np.einsum("ba,b->a", st.R_tip[:, :, 0].T, normal)
+    angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    reached = err <= REACH_TOL
+    if reached[0] and angle[0] <= FRONT_ANGLE_START_DEG or not reached.any():
+        return q[0]
+    pick = np.flatnonzero(reached)
+    return q[pick[np.argmin(angle[pick])]]
+
+
 def initial_q(model: WholeHandModel, xf: np.ndarray, key_frames: np.ndarray,
               key_q: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Joint trajectories and fingertip contact points to start from: the hand's keyframe
-    poses interpolated in time, and at every frame where a finger is in contact, IK from that
-    pose onto its contact (from the previous frame's pose when the hand has one keyframe
-    only); lifted fingers keep the interpolated pose (their plan point may be anywhere)."""
+    """Joint trajectories and fingertip contact points to start from. A finger in contact
+    follows its contact by IK frame after frame, each frame warm-started from the one before
+    moved as the hand's keyframe poses (interpolated in time) move, the first from the
+    keyframe pose there; so the IK branch is continuous, follows the designed motion, and a
+    finger never flips through the object; between its contact spans a lifted finger moves
+    linearly in joint space from where one span ends to where the next begins (before the
+    first and after the last it holds still); a finger never in contact keeps the keyframe
+    poses, interpolated in time."""
     rng = np.random.default_rng(seed)
     hand = model.hand
     T = model.T
@@ -87,24 +122,59 @@ def initial_q(model: WholeHandModel, xf: np.ndarray, key_frames: np.ndarray,
                  axis=1) if len(key_frames) > 1 else np.repeat(key_q[:1], T, axis=0)
     q = q.astype(float)
     targets = contact_targets(model, xf)
+    fs0 = FloatingState(model.floating, xf)
+    normals = np.einsum("tab,tjb->tja", fs0.Rm, fs0.n_b)[:, :model.Nh] @ model.base_R
     for j, i in enumerate(model.finger_of_contact):
         f, s = hand.fingers[int(i)], slices[int(i)]
         act = np.flatnonzero(model.c[:, j] > 0.5)
         if not len(act):
             continue
-        anchors = ({n: q[t, s] for n, t in enumerate(act)} if len(key_frames) > 1
-                   else {0: q[act[0], s]})
-        q[act, s] = track_ik(f, targets[act, j], rng, q_start=q[act[0], s], anchors=anchors)
-    fs = FloatingState(model.floating, xf)
+        for t0 in act[np.r_[True, np.diff(act) > 1]]:  # where each contact span begins
+            q[t0, s] = frontal_start(f, targets[t0, j], normals[t0, j], q[t0, s], rng)
+        q[act, s] = track_ik(f, targets[act, j], rng, q_start=q[act[0], s], guide=q[act, s])
     u = np.zeros((T, model.Nh, 3))
+    r = fs0.r.copy()
     for j, i in enumerate(model.finger_of_contact):
         f, s = hand.fingers[int(i)], slices[int(i)]
         st = finger_fk(f, q[:, s])
-        w_palm = (fs.w[:, j] - model.base_p) @ model.base_R
+        w_palm = (fs0.w[:, j] - model.base_p) @ model.base_R
         d = np.einsum("tba,tb->ta", st.R_tip, w_palm - st.tip)
-        n = np.linalg.norm(d, axis=1, keepdims=True)
-        u[:, j] = f.tip_radius * d / np.maximum(n, 1e-12)
-    return q, u
+        d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+        u[:, j] = f.tip_radius * d
+        act = np.flatnonzero(model.c[:, j] > 0.5)
+        for span in np.split(act, np.flatnonzero(np.diff(act) > 1) + 1) if len(act) else []:
+            if len(span) > 1:
+                roll_span(model, fs0, j, f, span, q[:, s], u[:, j], r[:, j])
+        if f.tip_surface == "hemisphere":  # onto its front, where a contact may lie
+            d = u[:, j] / f.tip_radius
+            d[:, 0] = np.maximum(d[:, 0], FRONT_START)
+            u[:, j] = f.tip_radius * d / np.linalg.norm(d, axis=1, keepdims=True)
+        for a in range(f.dof):
+            if len(act):
+                q[:, s.start + a] = np.interp(frames, act, q[act, s.start + a])
+    v = model.floating.layout.split(xf)
+    xf = model.floating.layout.join(v["p"], v["delta"], v["f"], r, v["c"])
+    return xf, q, u
+
+
+def roll_span(model: WholeHandModel, fs: FloatingState, j: int, f: Finger, span: np.ndarray,
+              q: np.ndarray, u: np.ndarray, r: np.ndarray) -> bool:
+    """Replace one contact span of the start by pure rolling (Härtl's rolling kinematics,
+    stages.hands.rolling) from its first frame along the object's path, where the rolled
+    finger keeps its joint limits and its equations hold (a finger with fewer than three
+    joints cannot roll along an arbitrary path); q (T, dof), u (T, 3) and r (T, 3) are
+    updated in place. Whether the span was replaced."""
+    Rb, bp = model.base_R, model.base_p
+    qb = so3.from_matrix(Rb)
+    p = (fs.p[span] - bp) @ Rb
+    quat = so3.mul(so3.conj(qb)[None], fs.q[span])
+    rolled = rolling.integrate(f, model.floating.shape, q[span[0]], u[span[0]], r[span[0]],
+                               model.floating.dt * span, p, quat)
+    inside = np.all(rolled.q >= f.q_min - 1e-9) and np.all(rolled.q <= f.q_max + 1e-9)
+    if not inside or rolled.residual.max() > ROLL_RESIDUAL_MAX:
+        return False
+    q[span], u[span], r[span] = rolled.q, rolled.u, rolled.r
+    return True
 
 
 def bounds(model: WholeHandModel) -> tuple[np.ndarray, np.ndarray]:
@@ -129,7 +199,7 @@ def variable_scale(model: WholeHandModel) -> np.ndarray:
 
 def solve(model: WholeHandModel, x0: np.ndarray, params: Mapping[str, Any],
           iterations: int, progress=None) -> SolveResult:
-    cost = make_cost(model, params["weights"])
+    cost = make_cost(model, params["weights"], int(params["substeps"]))
     lo, hi = bounds(model)
     n = model.n
 
@@ -200,30 +270,3 @@ def hand_checks(s: WholeHandState) -> dict[str, Any]:
         "slip_finger_total": float(slip_tip.sum()),
         "joint_torque": tau,
     }
-
-
-def max_penetration(s: WholeHandState) -> float:
-    """Worst penetration (m) over all frames by coal: finger against finger, the object, the
-    palm (links that start on it excluded) and the table."""
-    model = s.model
-    fs = s.floating
-    hand = model.hand
-    geom = col.object_geometry(model.floating.shape)
-    worst = -np.inf
-    eye = col.transform(np.eye(3), np.zeros(3))
-    for t in range(model.T):
-        bodies = col.hand_bodies(hand, s.q[t])
-        T_obj = col.transform(model.base_R.T @ fs.Rm[t],
-                              model.base_R.T @ (fs.p[t] - model.base_p))
-        for a, A in enumerate(bodies):
-            TA = col.transform(A.R, A.p)
-            for B in bodies[a + 1:]:
-                if B.finger != A.finger:
-                    worst = max(worst, col.query(A.geom, TA, B.geom,
-                                                 col.transform(B.R, B.p)).penetration)
-            worst = max(worst, col.query(A.geom, TA, geom, T_obj).penetration)
-            for ob in model.obstacles:
-                if ob.name == "palm" and col.starts_on_palm(hand.fingers[A.finger], A.link):
-                    continue
-                worst = max(worst, col.query(A.geom, TA, ob.geom, eye).penetration)
-    return float(worst)

@@ -25,16 +25,14 @@ from stages.geometry import so3
 from stages.hands.morphology import Hand
 from stages.tasks.model import ObjectModel
 from stages.whole_hand import plots
+from stages.whole_hand.checks import (contact_modes, joint_rates, rolling_check,
+                                      subframe_penetration, verdict)
 from stages.whole_hand.problem import WholeHandModel, WholeHandState
 from stages.whole_hand.scene import write_scene
-from stages.whole_hand.solve import (fixed_bodies, hand_checks, initial_q, max_penetration,
-                                     plan_vector, solve, tip_axes)
+from stages.whole_hand.solve import (fixed_bodies, hand_checks, initial_q, plan_vector, solve,
+                                     tip_axes)
 
 HAND_FILES = ("hand.urdf", "hand.xml", "morphology.json")
-TIP_TOL = 1e-3  # m
-PENETRATION_TOL = 1e-3  # m
-LIMIT_TOL = 0.01  # rad
-CONE_SLACK = 1e-6  # solver tolerance on the fingertip friction ratio
 
 
 def load_hand(entry: Any) -> tuple[Hand, np.ndarray, np.ndarray]:
@@ -45,23 +43,20 @@ def load_hand(entry: Any) -> tuple[Hand, np.ndarray, np.ndarray]:
 
 def finish(model: WholeHandModel, fm: Any, x_solved: np.ndarray, goals: dict) -> tuple:
     """The forces of every frame re-solved exactly, in the object's friction cones and the
-    fingertips' alike; then the plan's checks: (post-processing, x, floating checks, state,
-    hand checks, largest penetration)."""
+    fingertips' alike; then the plan's checks: (post-processing, x, state, figures, whether
+    every bar holds, the bars missed)."""
     xf1, q, u = model.split(x_solved)
     post = postprocess(fm, xf1, force_bound(fm), torque_bound(fm), fallback=False,
                        second_axes=tip_axes(model, x_solved))
     x = model.join(post.x, q, u)
     valid = check(fm, post.x, goals["goal_pos"][-1], goals["goal_quat"][-1])
     s = WholeHandState(model, x)
-    return post, x, valid, s, hand_checks(s), max_penetration(s)
-
-
-def _holds(valid: dict, hc: dict, pen: float) -> bool:
-    """Whether the plan meets every bar of DESIGN 6.3."""
-    return bool(valid["valid"] and hc["tip_contact_distance_max"] <= TIP_TOL
-                and pen <= PENETRATION_TOL and hc["joint_limit_violation"] <= LIMIT_TOL
-                and hc["torque_ratio_max"] <= 1.0
-                and hc["finger_friction_ratio_max"] <= 1.0 + CONE_SLACK)
+    series: dict = {}
+    hc, rates, pen, modes = hand_checks(s), joint_rates(s), subframe_penetration(s), \
+        contact_modes(s, series)
+    ok, why = verdict(valid, hc, rates, pen, modes, post.infeasible_frames)
+    figures = {**hc, **valid, **rates, **pen, **modes, **rolling_check(s, series)}
+    return post, x, s, figures, series, ok, why
 
 
 def run(ctx: Any) -> dict[str, Any]:
@@ -88,22 +83,22 @@ def run(ctx: Any) -> dict[str, Any]:
                            plan["contact_c"].copy(), eps=float(params["eps"]),
                            lam=float(params["lam"]),
                            obstacles=fixed_bodies(Rb, base_p, task.get("table"), side))
-    q0, u0 = initial_q(model, xf, keys["keyframe_index"], keys["q"], int(ctx.cfg.seed))
+    xf, q0, u0 = initial_q(model, xf, keys["keyframe_index"], keys["q"], int(ctx.cfg.seed))
     x0 = model.join(xf, q0, u0)
     its = max(1, int(round(float(params["iterations"]) * float(budget["iteration_scale"]))))
     res = solve(model, x0, params, its, progress=None)
-    post, x, valid, s, hc, pen = finish(model, fm, res.x, goals)
-    if not _holds(valid, hc, pen) and res.status == "stalled" and res.iterations < its:
+    post, x, s, figures, series, ok, why = finish(model, fm, res.x, goals)
+    if not ok and res.status == "stalled" and res.iterations < its:
         # stalled short of a valid plan: the rest of the budget, without the stall rule
         more = solve(model, res.x, {**params, "solver": {**params["solver"], "stall_window": 0}},
                      its - res.iterations, progress=None)
         res = replace(more, iterations=res.iterations + more.iterations,
                       history=res.history + more.history[1:])
-        post, x, valid, s, hc, pen = finish(model, fm, res.x, goals)
+        post, x, s, figures, series, ok, why = finish(model, fm, res.x, goals)
     fs = s.floating
     _, q, u = model.split(x)
     tips = np.stack([ck.p for ck in s.contacts], axis=1)
-    tau = hc.pop("joint_torque")
+    tau = figures.pop("joint_torque")
     ctx.save_arrays(
         t=goals["t"], object_pos=fs.p, object_quat=fs.q, contact_pos_local=fs.r,
         contact_pos_world=fs.w, contact_normal_world=np.einsum("tab,tjb->tja", fs.Rm, fs.n_b),
@@ -124,34 +119,24 @@ def run(ctx: Any) -> dict[str, Any]:
     t = goals["t"]
     plots.joint_trajectories(ctx.path("joints.png"), t, q, hand.q_min, hand.q_max, tau,
                              hand.tau_max, title)
-    both = (fs.c[1:, :fm.n_hand] > 0.5) & (fs.c[:-1, :fm.n_hand] > 0.5)
-    slip_o = np.vstack([np.zeros((1, fm.n_hand)), np.cumsum(
-        np.linalg.norm(np.diff(fs.r[:, :fm.n_hand], axis=0), axis=2) * both, axis=0)])
-    slip_f = np.vstack([np.zeros((1, fm.n_hand)), np.cumsum(
-        np.linalg.norm(np.diff(u, axis=0), axis=2) * both, axis=0)])
-    plots.forces_and_slip(ctx.path("forces_slip.png"), t, fs.f, fs.c, slip_o, slip_f, title)
+    plots.forces_and_slip(ctx.path("forces_slip.png"), t, fs.f, fs.c, series["rolling"],
+                          series["sliding"], title)
+    plots.rolling_check(ctx.path("rolling.png"), t, q, series["q_rolled"], hand, title)
     fmax = float(np.abs(fs.f).max(initial=0.0))
     write_scene(ctx.path("scene.mcap"), hand, q, t, fm.shape, fs.p, fs.q, fs.w, fs.f, fs.c,
                 base_p, base_q, 0.5 * fm.shape.bounding_radius() / max(fmax, 1e-9))
     metrics: dict[str, Any] = {
         "iterations": res.iterations, "solver_status": res.status, "cost": float(res.cost),
         "frames": fm.T, "contacts": fm.N, "joints_total": hand.nq,
-        "infeasible_frames": len(post.infeasible_frames),
-        "penetration_max": pen, **hc, **valid,
+        "infeasible_frames": len(post.infeasible_frames), **figures,
         "seconds": time.perf_counter() - t0,
     }
-    ok = _holds(valid, hc, pen)
     metrics["valid"] = bool(ok)
     metrics["converged"] = bool(res.converged)
     if not ok:
         metrics["status"] = "invalid"
-        raise StageFailed(
-            f"whole-hand plan falls short: tip-to-contact "
-            f"{hc['tip_contact_distance_max'] * 1e3:.2f} mm, penetration {pen * 1e3:.2f} mm, "
-            f"joint limits {hc['joint_limit_violation']:.3f} rad, torque "
-            f"{hc['torque_ratio_max']:.2f} of its limit, fingertip friction "
-            f"{hc['finger_friction_ratio_max']:.2f}, floating checks "
-            f"{'hold' if valid['valid'] else 'fail'}", metrics)
+        metrics["failed_checks"] = why
+        raise StageFailed(f"whole-hand plan falls short: {why}", metrics)
     metrics["status"] = "ok"
     return metrics
 

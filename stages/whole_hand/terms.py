@@ -14,6 +14,18 @@ Optimization"), each a residual with an exact sparse Jacobian:
     ci_object_slippage           c_t c_{t-1} |f_t| / F (r_t - r_{t-1}) / dt   (slip on the object)
     ci_finger_slippage           c_t c_{t-1} |f_t| / F (u_t - u_{t-1}) / dt   (slip on the tip)
     jointAcceleration            q''  (a small smoothing of the joint trajectories; not in 000)
+    jointVelocityLimits          sqrt(g(|q_{t+1} - q_t| / (dt v_max) - (1 - m)))   the drive's
+    jointAccelerationLimits      sqrt(g(|q''| / a_max - (1 - m)))                  rate limits
+    fingertipFront               c sqrt(g(m - u_x / r_tip))    contacts on the tip's front
+                                 hemisphere (+x of the last link)
+    noSlip                       c_t c_{t+1} (d_object - d_finger) / (dt v_ref): the relative
+                                 displacement over a step of the two material points in
+                                 contact at t (rolling moves the contact on both surfaces
+                                 alike and leaves this zero; sliding does not)
+
+The rate and front-surface terms keep a margin m inside their bars (``RATE_MARGIN``,
+``FRONT_MARGIN``) so that the penalties' soft knots leave the bars held; joint rates assume
+the hand at rest before and after the plan.
 
 000's slippage terms are ||c f||^2 ||e'||^2; the residual c |f| e' squares to exactly that
 (|f| smoothed by eps_f). The collision term is in ``collision_term``. c is held at the plan's
@@ -26,11 +38,13 @@ from typing import Any
 
 import numpy as np
 
+from stages.contact.bars import JOINT_STEP_MAX_DEG
 from stages.contact.terms import TERMS as FLOATING_TERMS
 from stages.geometry import so3
-from stages.geometry.penalty import limit_residuals
+from stages.geometry.penalty import (FRONT_MARGIN, RATE_EPS, RATE_MARGIN, limit_residuals,
+                                     sqrt_g)
 from stages.hands.controllability import null_residual
-from stages.hands.kinematics import tip_jacobian_derivatives
+from stages.hands.kinematics import point_jacobian, tip_jacobian_derivatives
 from stages.optim.cost import Residual, TripletBuilder
 from stages.whole_hand.problem import (ContactKinematics, WholeHandState, coupling_matrix)
 
@@ -265,6 +279,147 @@ class JointAcceleration:
         return tb.residual(res)
 
 
+#: relative material-point speed that counts as one unit of the no-slip residual
+SLIP_SPEED = 0.01  # m/s
+
+
+def _rate_rows(q: np.ndarray, dt: float, order: int) -> tuple[np.ndarray, list]:
+    """Finite differences of q (T, nq): the speeds (T-1, nq) for order 1, the accelerations
+    (T, nq) with the hand at rest before and after the plan for order 2; and their stencils
+    as (frame offsets, coefficients) per output row t."""
+    T = len(q)
+    if order == 1:
+        return (q[1:] - q[:-1]) / dt, [(np.arange(T - 1), -1.0 / dt),
+                                       (np.arange(1, T), 1.0 / dt)]
+    qp = np.vstack([q[:1], q, q[-1:]])
+    prev = np.maximum(np.arange(T) - 1, 0)
+    nxt = np.minimum(np.arange(T) + 1, T - 1)
+    return ((qp[2:] - 2 * qp[1:-1] + qp[:-2]) / dt**2,
+            [(prev, 1.0 / dt**2), (np.arange(T), -2.0 / dt**2), (nxt, 1.0 / dt**2)])
+
+
+class _RateLimits:
+    """sqrt(g(|d^k q| / limit - (1 - RATE_MARGIN))) on both signs, every coordinate."""
+
+    name = ""
+    order = 1
+
+    def limit(self, s: WholeHandState) -> np.ndarray:
+        raise NotImplementedError
+
+    def evaluate(self, s: WholeHandState, jac: bool) -> Residual:
+        m = s.model
+        T, nq = m.T, m.nq
+        tb = TripletBuilder()
+        if T < 2:
+            return tb.residual(np.zeros(0))
+        rate, stencil = _rate_rows(s.q, m.floating.dt, self.order)
+        lim = self.limit(s)[None, :]
+        x = (rate / lim).ravel()
+        bound = np.full(x.shape, 1.0 - RATE_MARGIN)
+        r, d = limit_residuals(x, -bound, bound, RATE_EPS)
+        if jac:
+            n = len(x)
+            inv = np.tile(1.0 / lim[0], len(rate))
+            for frames, coef in stencil:
+                cols = m.Q(np.repeat(frames, nq), np.tile(np.arange(nq), len(rate)))
+                dx = coef * inv
+                tb.add(np.arange(n), cols, (d[:n] * dx)[:, None, None])
+                tb.add(n + np.arange(n), cols, (d[n:] * dx)[:, None, None])
+        return tb.residual(r)
+
+
+class JointVelocityLimits(_RateLimits):
+    name = "jointVelocityLimits"
+    order = 1
+
+    def limit(self, s):
+        # the drive's limit, or the largest turn in one frame if that is less
+        return np.minimum(s.model.hand.v_max,
+                          np.radians(JOINT_STEP_MAX_DEG) / s.model.floating.dt)
+
+
+class JointAccelerationLimits(_RateLimits):
+    name = "jointAccelerationLimits"
+    order = 2
+
+    def limit(self, s):
+        return s.model.hand.a_max
+
+
+class FingertipFront:
+    name = "fingertipFront"
+
+    def evaluate(self, s: WholeHandState, jac: bool) -> Residual:
+        m = s.model
+        rs, tb, row = [], TripletBuilder(), 0
+        for j, ck in enumerate(s.contacts):
+            fin = m.hand.fingers[ck.finger]
+            if fin.tip_surface != "hemisphere":  # a sphere is usable all round
+                continue
+            t = np.flatnonzero(m.c[:, j] > 0)
+            r_tip = fin.tip_radius
+            r, d = sqrt_g(FRONT_MARGIN - ck.u[t, 0] / r_tip, RATE_EPS)
+            w = m.c[t, j]
+            rs.append(w * r)
+            if jac and len(t):
+                blk = np.zeros((len(t), 1, 3))
+                blk[:, 0, 0] = -w * d / r_tip
+                tb.add(row + np.arange(len(t)), m.U(t, j), blk)
+            row += len(t)
+        return tb.residual(np.concatenate(rs) if rs else np.zeros(0))
+
+
+class NoSlip:
+    """The relative displacement over step t -> t+1 of the material points in contact at t:
+    the object's, p + R r_tj, carried by the object's motion, minus the fingertip's,
+    R_b (tip + R_tip u_tj) + b, carried by the finger's."""
+
+    name = "noSlip"
+
+    def evaluate(self, s: WholeHandState, jac: bool) -> Residual:
+        m = s.model
+        fm, fs = m.floating, s.floating
+        L = fm.layout
+        hand = m.hand
+        Rb = m.base_R
+        rs, tb, row = [], TripletBuilder(), 0
+        k = 1.0 / (fm.dt * SLIP_SPEED)
+        for j, ck in enumerate(s.contacts):
+            t = np.flatnonzero((m.c[1:, j] > 0) & (m.c[:-1, j] > 0))
+            if not len(t):
+                continue
+            w = k * m.c[t, j] * m.c[t + 1, j]
+            st = s.chains[ck.finger]
+            f = hand.fingers[ck.finger]
+            r = fs.r[t, j]
+            Rr1 = np.einsum("tab,tb->ta", fs.Rm[t + 1], r)
+            obj = (fs.p[t + 1] + Rr1) - fs.w[t, j]
+            # the fingertip's material point of frame t, where the finger takes it at t+1
+            u = ck.u[t]
+            p1_palm = st.tip[t + 1] + np.einsum("tab,tb->ta", st.R_tip[t + 1], u)
+            fin = (p1_palm @ Rb.T + m.base_p) - ck.p[t]
+            rs.append((w[:, None] * (obj - fin)).ravel())
+            if jac:
+                rows = row + 3 * np.arange(len(t))
+                W = w[:, None, None]
+                eye = np.broadcast_to(np.eye(3), (len(t), 3, 3))
+                tb.add(rows, L.P(t + 1), W * eye)
+                tb.add(rows, L.D(t + 1), W * (-so3.skew(Rr1) @ fs.Jl[t + 1]))
+                tb.add(rows, L.R(t, j), W * (fs.Rm[t + 1] - fs.Rm[t]))
+                tb.add(rows, L.P(t), -W * eye)
+                tb.add(rows, L.D(t), W * (so3.skew(fs.Rr[t, j]) @ fs.Jl[t]))
+                # the finger's point at t+1 (q_{t+1}, u_t) and at t (q_t, u_t)
+                full = np.zeros((m.T, 3))
+                full[t + 1] = p1_palm
+                J1 = point_jacobian(st, full, f)[t + 1]
+                tb.add(rows, m.Q(t + 1, ck.cols[0]), -W * (Rb @ J1))
+                tb.add(rows, m.U(t, j), -W * (Rb @ st.R_tip[t + 1] - ck.R_tip[t]))
+                tb.add(rows, m.Q(t, ck.cols[0]), W * ck.J[t])
+            row += 3 * len(t)
+        return tb.residual(np.concatenate(rs) if rs else np.zeros(0))
+
+
 class _Slippage(ABC):
     """c_t c_{t-1} |f_t| / F (x_t - x_{t-1}) / dt for a contact's point x on one surface;
     the two slippage terms differ only in which point that is."""
@@ -327,7 +482,9 @@ class FingerSlippage(_Slippage):
 
 HAND_TERMS = {cls.name: cls for cls in (CiFinger, FingertipSurface, FingerFrictionCone,
                                          JacNull, Torque, FingerAcceleration, JointLimits,
-                                         JointAcceleration, ObjectSlippage, FingerSlippage)}
+                                         JointAcceleration, ObjectSlippage, FingerSlippage,
+                                         JointVelocityLimits, JointAccelerationLimits,
+                                         FingertipFront, NoSlip)}
 
 
 def floating_terms() -> dict[str, OnFloating]:
