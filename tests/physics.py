@@ -1,6 +1,9 @@
 """The physics of a plan, checked from its artifact arrays alone (independently of the
 stage's own metrics): Newton-Euler, contacts on the surface and in their friction cones,
-nothing from lifted contacts, table contacts on the table, the goal reached."""
+nothing from lifted contacts, table contacts on the table, the goal reached; a floating
+plan's executability (DESIGN 11) from finite differences of its poses and contacts; a
+whole-hand plan's from pinocchio FK of the exported hand.urdf and coal distances at points
+between the frames."""
 from __future__ import annotations
 
 import json

@@ -54,6 +54,12 @@ CASES = [
     (["hand=dlr2", "hand.fingers=[]"], "hand.fingers"),
     (["hand=dlr2", "hand.fingers.0.tip_radius=-0.01"], "hand.fingers[0].tip_radius"),
     (["hand=dlr2", "hand.fingers.0.lengths=[0.0,0.075]"], "hand.fingers[0].lengths"),
+    # a joint's speed and acceleration limits, and the fingertip's usable surface
+    (["hand=dlr2", "hand.fingers.0.v_max=[6.0,-1.0,6.0]"], "hand.fingers[0].v_max[1]"),
+    (["hand=dlr2", "hand.fingers.0.a_max=[200.0,200.0]"], "hand.fingers[0].a_max"),
+    (["hand=karlsruhe", "hand.tip_surface=cube"], "hand.tip_surface"),
+    (["stage.synthesis.v_max=0"], "stage.synthesis.v_max"),
+    (["stage.whole_hand.substeps=-1"], "stage.whole_hand.substeps"),
     (["~stage.floating.solver"], "stage.floating.solver: required"),
     # unknown keys, with + too
     (["+colour=red"], "colour: unknown key"),

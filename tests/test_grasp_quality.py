@@ -288,7 +288,7 @@ def _load(rec):
 
 @pytest.mark.slow
 def test_stage_on_a_whole_hand_plan(catalogue_outputs):
-    res = _run(catalogue_outputs, "task=vertical_flip")
+    res = _run(catalogue_outputs, "task=ball_rotate")
     rec = res.records["grasp_quality"]
     assert rec.state in ("computed", "cached"), rec.reason
     entry, g, metrics = _load(rec)

@@ -50,18 +50,32 @@ def _fun(term, model):
     return fun
 
 
+#: terms whose residual is nonzero at the random states (fast joints, contacts behind the
+#: tip's equator, slipping contacts): their derivatives are checked where they act
+ACTIVE_AT_RANDOM = ("jointVelocityLimits", "jointAccelerationLimits", "fingertipFront",
+                    "noSlip", "jointLimits")
+
+
+def _res(term, model):
+    return lambda z: term.evaluate(WholeHandState(model, z), False).r
+
+
 @pytest.mark.parametrize("coupled", [False, True], ids=["serial", "coupled"])
 @pytest.mark.parametrize("name", sorted(HAND_TERMS))
 def test_hand_term_jacobians(name, coupled):
     for seed in range(3):
         model, x = random_problem(seed, coupled=coupled)
-        fun = _fun(HAND_TERMS[name](), model)
+        term = HAND_TERMS[name]()
+        fun = _fun(term, model)
         r, J = fun(x)
         assert r.size > 0 and J.shape == (r.size, model.n)
         if name == "jointLimits":  # put some joints beyond their limits
             x = x.copy()
             x[model.Q(0):model.Q(0) + model.nq] = 1.1 * model.hand.q_max
-        err = check_jacobian(fun, x, h=1e-7, scale=np.ones_like(x))
+        if name in ACTIVE_AT_RANDOM:  # the random state violates what these penalise
+            assert np.abs(fun(x)[0]).max() > 0, name
+        err = check_jacobian(fun, x, h=1e-7, scale=np.ones_like(x),
+                             residual=_res(term, model))
         assert err <= 1e-5, f"{name}, seed {seed}: relative error {err:.2e}"
 
 
@@ -99,5 +113,6 @@ def test_collision_jacobian_includes_the_moving_object(shape, substeps):
         r, J = fun(x)
         assert np.any(r > 0)
         assert J[:, L.P(0):L.D(model.T)].nnz > 0  # the object's pose enters
-        err = check_jacobian(fun, x, h=1e-7, scale=np.ones_like(x))
+        err = check_jacobian(fun, x, h=1e-7, scale=np.ones_like(x),
+                             residual=_res(term, model))
         assert err <= 1e-4, f"seed {seed}: relative error {err:.2e}"

@@ -64,8 +64,10 @@ synthesis:
     # front hemisphere of the tip
     jointVelocityLimits: 1.0e+2
     fingertipFront: 1.0e+2
-  # design loop: joints per finger at the start and at most; multi-start count
-  start_joints: 2
+  # design loop: joints per finger at the start and at most; multi-start count. Three
+  # joints at least: a fingertip rolls along an arbitrary object path only then (Härtl's
+  # rolling kinematics: three joint rates from the three no-slip equations)
+  start_joints: 3
   max_joints: 5
   starts: 2
   iterations: 60
@@ -125,7 +127,8 @@ whole_hand:
     ci_object_slippage: 1.0e-2
     ci_finger_slippage: 1.0e-2
     # the hand's drives: joint speed and acceleration limits; contacts on the tip's front
-    # hemisphere; fingertips that roll rather than slide (per 10 mm/s of slip)
+    # hemisphere; fingertips that roll rather than slide (per 10 mm/s of slip between the
+    # material points in contact)
     jointVelocityLimits: 1.0e+4
     jointAccelerationLimits: 1.0e+4
     fingertipFront: 1.0e+4

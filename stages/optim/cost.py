@@ -133,17 +133,19 @@ def check_weights(weights: Mapping[str, float], names: Iterable[str]) -> None:
 
 
 def check_jacobian(fun: Callable[[np.ndarray], tuple[np.ndarray, sp.spmatrix]],
-                   x: np.ndarray, h: float = 1e-7, scale: np.ndarray | None = None
-                   ) -> float:
+                   x: np.ndarray, h: float = 1e-7, scale: np.ndarray | None = None,
+                   residual: Callable[[np.ndarray], np.ndarray] | None = None) -> float:
     """Largest relative error between the analytic Jacobian and central differences:
-    max |J - J_fd| / max(|J_fd|_max, tiny), column by column over every variable."""
+    max |J - J_fd| / max(|J_fd|_max, tiny), column by column over every variable. The
+    differences evaluate ``residual`` (the residual alone, cheaper) where it is given."""
     r0, J = fun(x)
+    res = residual or (lambda z: fun(z)[0])
     J = np.asarray(J.todense()) if sp.issparse(J) else np.asarray(J)
     fd = np.zeros_like(J)
     steps = h * (scale if scale is not None else np.maximum(1.0, np.abs(x)))
     for i in range(len(x)):
         e = np.zeros_like(x)
         e[i] = steps[i]
-        fd[:, i] = (fun(x + e)[0] - fun(x - e)[0]) / (2 * steps[i])
+        fd[:, i] = (res(x + e) - res(x - e)) / (2 * steps[i])
     denom = max(np.abs(fd).max(), np.abs(J).max(), 1e-300)
     return float(np.abs(J - fd).max() / denom)

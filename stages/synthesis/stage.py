@@ -100,6 +100,8 @@ def run(ctx: Any) -> dict[str, Any]:
     keyframe_figure(ctx.path("keyframes.png"), hand, q, P, shape, str(task["name"]))
     write_scene(ctx.path("scene.mcap"), hand, q, P, shape, base_p, base_q)
     act = P.c > 0.5
+    # the joints' speed from keyframe to keyframe against the drives' limit
+    speed = np.abs(np.diff(q, axis=0)) / np.diff(P.times)[:, None] / hand.v_max[None, :]
     metrics: dict[str, Any] = {
         "keyframes": int(len(frames)), "fingers": len(hand.fingers),
         "joints_total": int(hand.nq), "rounds": int(best.round + 1),
@@ -107,6 +109,7 @@ def run(ctx: Any) -> dict[str, Any]:
         "tracking_max": float(max(best.tracking)), "penetration_max": pen,
         "joint_limit_violation": viol, "controllability_max": float(max(best.ratio)),
         "active_fraction": float(act.mean()),
+        "keyframe_speed_ratio_max": float(speed.max(initial=0.0)),
     }
     for i, f in enumerate(hand.fingers):
         metrics[f"joints_finger{i}"] = f.dof

@@ -5,6 +5,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from stages.contact.bars import JOINT_STEP_MAX_DEG
 from stages.contact.build import bounds as floating_bounds
 from stages.contact.build import variable_scale as floating_scale
 from stages.contact.problem import FloatingModel, FloatingState
@@ -27,8 +28,12 @@ FRONT_START = 0.3
 #: a keyframe pose whose contact is within this of the tip's axis starts a contact span as
 #: it is
 FRONT_ANGLE_START_DEG = 75.0
-#: a rolled start is used where the rolling equations hold to this (m/s)
+#: a rolled start is used where the rolling equations hold to this (m/s), and its joints
+#: turn at most this fraction of their limit in a frame
 ROLL_RESIDUAL_MAX = 1e-4
+ROLL_STEP_MAX = 0.5
+#: the tracked start turns a joint by at most this fraction of its limit per frame
+TRACK_STEP_MAX = 0.5
 
 #: every term of the whole-hand cost: the floating-contact terms, the hand's, the collision term
 TERM_NAMES = (*FLOATING_TERMS, *HAND_TERMS, Collision.name)
@@ -131,7 +136,10 @@ def initial_q(model: WholeHandModel, xf: np.ndarray, key_frames: np.ndarray,
             continue
         for t0 in act[np.r_[True, np.diff(act) > 1]]:  # where each contact span begins
             q[t0, s] = frontal_start(f, targets[t0, j], normals[t0, j], q[t0, s], rng)
-        q[act, s] = track_ik(f, targets[act, j], rng, q_start=q[act[0], s], guide=q[act, s])
+        travel = TRACK_STEP_MAX * min(float(f.v_max.min()) * model.floating.dt,
+                                      np.radians(JOINT_STEP_MAX_DEG))
+        q[act, s] = track_ik(f, targets[act, j], rng, q_start=q[act[0], s], guide=q[act, s],
+                             restarts=0, max_travel=travel)
     u = np.zeros((T, model.Nh, 3))
     r = fs0.r.copy()
     for j, i in enumerate(model.finger_of_contact):
@@ -171,7 +179,11 @@ def roll_span(model: WholeHandModel, fs: FloatingState, j: int, f: Finger, span:
     rolled = rolling.integrate(f, model.floating.shape, q[span[0]], u[span[0]], r[span[0]],
                                model.floating.dt * span, p, quat)
     inside = np.all(rolled.q >= f.q_min - 1e-9) and np.all(rolled.q <= f.q_max + 1e-9)
-    if not inside or rolled.residual.max() > ROLL_RESIDUAL_MAX:
+    # near a singular pose the rolling rates blow up: a start that turns a joint faster than
+    # its drive can is no start
+    fast = np.abs(np.diff(rolled.q, axis=0)).max(initial=0.0) > ROLL_STEP_MAX * min(
+        float(f.v_max.min()) * model.floating.dt, np.radians(JOINT_STEP_MAX_DEG))
+    if not inside or fast or rolled.residual.max() > ROLL_RESIDUAL_MAX:
         return False
     q[span], u[span], r[span] = rolled.q, rolled.u, rolled.r
     return True

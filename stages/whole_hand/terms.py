@@ -21,7 +21,7 @@ Optimization"), each a residual with an exact sparse Jacobian:
     noSlip                       c_t c_{t+1} (d_object - d_finger) / (dt v_ref): the relative
                                  displacement over a step of the two material points in
                                  contact at t (rolling moves the contact on both surfaces
-                                 alike and leaves this zero; sliding does not)
+                                 alike and leaves it second-order small; sliding does not)
 
 The rate and front-surface terms keep a margin m inside their bars (``RATE_MARGIN``,
 ``FRONT_MARGIN``) so that the penalties' soft knots leave the bars held; joint rates assume
