@@ -24,7 +24,6 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from stages.contact.bars import TIP_ANGLE_MAX_DEG
 from stages.geometry import so3
 
 #: a joint's speed and acceleration limits when its hand names none
@@ -87,7 +86,8 @@ class Finger:
     @property
     def tip_angle_max_deg(self) -> float:
         """How far from the last link's axis a contact on the tip may lie."""
-        return TIP_ANGLE_MAX_DEG if self.tip_surface == "hemisphere" else 180.0
+        # the hemisphere's surface ends 90 degrees from its axis, at its equator
+        return 90.0 if self.tip_surface == "hemisphere" else 180.0
 
     @property
     def dof(self) -> int:
