@@ -195,8 +195,19 @@ def urdf_hand(entry: Any) -> dict[str, Any]:
         drive[idx, k] = 1.0 if mim is None else float(mim.get("multiplier"))
         v_max[idx] = float(j.find("limit").get("velocity"))
     bodies = []  # (pinocchio frame id, kind, radius, length, finger)
-    child_of = {j.find("child").get("link"): j.find("parent").get("link")
-                for j in root.findall("joint")}
+    joint_to = {j.find("child").get("link"): j for j in root.findall("joint")}
+
+    def starts_on_palm(link: str) -> bool:
+        """Whether a link starts on the palm: every joint between the palm and it but the
+        first (which places the finger's base on the palm) sits at its parent's origin."""
+        j = joint_to[link]
+        while j.find("parent").get("link") != "palm":
+            xyz = np.array(j.find("origin").get("xyz").split(), dtype=float)
+            if np.abs(xyz).max() > 1e-12:
+                return False
+            j = joint_to[j.find("parent").get("link")]
+        return True
+
     for link in root.findall("link"):
         name = link.get("name")
         geo = link.find("collision/geometry")
@@ -207,7 +218,7 @@ def urdf_hand(entry: Any) -> dict[str, Any]:
         cyl, sph = geo.find("cylinder"), geo.find("sphere")
         if cyl is not None:
             bodies.append((fid, "capsule", float(cyl.get("radius")), float(cyl.get("length")),
-                           finger, child_of.get(name) == "palm"))
+                           finger, starts_on_palm(name)))
         elif sph is not None:
             bodies.append((fid, "sphere", float(sph.get("radius")), 0.0, finger, False))
     return {"model": model, "drive": drive, "v_max": v_max, "bodies": bodies,

@@ -54,7 +54,9 @@ synthesis:
     collision: 1.0e+6
     fingerLengthRegularization: 1.0e-2
     fingerMinLengthCost: 1.0e+2
-    jointLimits: 1.0e+2
+    # strong enough to hold the keyframe poses inside the joint ranges against the rate and
+    # fingertip terms
+    jointLimits: 1.0e+4
     fingerAcceleration: 1.0e-6
     fingerPositions: 1.0e+3
     axisNorm: 1.0
