@@ -109,15 +109,18 @@ def frontal_start(f: Finger, centre: np.ndarray, normal: np.ndarray, q_key: np.n
 
 
 def initial_q(model: WholeHandModel, xf: np.ndarray, key_frames: np.ndarray,
-              key_q: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Joint trajectories and fingertip contact points to start from. A finger in contact
-    follows its contact by IK frame after frame, each frame warm-started from the one before
-    moved as the hand's keyframe poses (interpolated in time) move, the first from the
-    keyframe pose there; so the IK branch is continuous, follows the designed motion, and a
-    finger never flips through the object; between its contact spans a lifted finger moves
-    linearly in joint space from where one span ends to where the next begins (before the
-    first and after the last it holds still); a finger never in contact keeps the keyframe
-    poses, interpolated in time."""
+              key_q: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The floating variables, joint trajectories and fingertip contact points to start from
+    (xf, q, u). A finger in contact starts each contact span from a frontal pose
+    (``frontal_start``) and follows its contact by IK frame after frame, each frame
+    warm-started from the one before moved as the hand's keyframe poses (interpolated in
+    time) move, no coordinate turning more than half its limit per frame; so the IK branch is
+    continuous and a finger never flips through the object. Where pure rolling integrates
+    along a span (``roll_span``), the span rolls instead, its contacts on the object in xf
+    with it. Between its contact spans a lifted finger moves linearly in joint space from
+    where one span ends to where the next begins (before the first and after the last it
+    holds still); a finger never in contact keeps the keyframe poses, interpolated in
+    time."""
     rng = np.random.default_rng(seed)
     hand = model.hand
     T = model.T
