@@ -79,10 +79,14 @@ def test_sweep_on_an_existing_scheduler(tmp_path):
     worker = None
     try:
         deadline = time.time() + 60
-        while not sched_file.exists():
+        info = None
+        while info is None:  # the file appears before the scheduler has finished writing it
             assert time.time() < deadline, "scheduler did not start"
-            time.sleep(0.1)
-        address = json.loads(sched_file.read_text())["address"]
+            try:
+                info = json.loads(sched_file.read_text())
+            except (FileNotFoundError, json.JSONDecodeError):
+                time.sleep(0.1)
+        address = info["address"]
         assert address.startswith("tcp://127.0.0.1:")
         worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker",
                                    address, "--nthreads", "1", "--nworkers", "2",
