@@ -58,3 +58,17 @@ def limit_residuals(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, eps: float
 RATE_MARGIN = 0.05
 FRONT_MARGIN = 0.05
 RATE_EPS = 0.02
+
+
+def rate_residuals(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Limit residuals of rates x given as fractions of their limits (both signs), aiming
+    RATE_MARGIN under the limit: (2n,) residuals and their slopes, as limit_residuals."""
+    bound = np.full(np.shape(x), 1.0 - RATE_MARGIN)
+    return limit_residuals(x, -bound, bound, RATE_EPS)
+
+
+def front_residuals(u_x: np.ndarray, r_tip: float) -> tuple[np.ndarray, np.ndarray]:
+    """sqrt(g(FRONT_MARGIN - u_x / r_tip)) for contacts u on a fingertip of radius r_tip
+    (last-link frame) and its slope with respect to u_x: contacts on the front hemisphere."""
+    r, d = sqrt_g(FRONT_MARGIN - np.asarray(u_x, dtype=float) / r_tip, RATE_EPS)
+    return r, -d / r_tip

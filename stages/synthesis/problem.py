@@ -37,8 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stages.geometry.penalty import (FRONT_MARGIN, RATE_EPS, RATE_MARGIN, limit_residuals,
-                                     sqrt_g)
+from stages.geometry.penalty import front_residuals, limit_residuals, rate_residuals, sqrt_g
 from stages.hands.controllability import null_residual
 from stages.hands.kinematics import (finger_fk, morphology_jacobians, point_jacobian,
                                      tip_jacobian_derivatives, tip_point)
@@ -398,8 +397,7 @@ class JointVelocityLimits:
             k = m.fingers[i].joints
             scale = 1.0 / (h[:, None] * m.v_max)  # (K-1, 1)
             x = ((v["q"][1:] - v["q"][:-1]) * scale).ravel()
-            bound = np.full(x.shape, 1.0 - RATE_MARGIN)
-            r, d = limit_residuals(x, -bound, bound, RATE_EPS)
+            r, d = rate_residuals(x)
             rs.append(r)
             if jac:
                 n = len(x)
@@ -421,13 +419,12 @@ class FingertipFront:
         m = s.model
         rs, tb, row = [], TripletBuilder(), 0
         for i, (v, o) in enumerate(zip(s.vars, s.offs)):
-            r_tip = m.fingers[i].tip_radius
             w = np.sqrt(np.clip(m.c[:, i], 0.0, 1.0))
-            r, d = sqrt_g(FRONT_MARGIN - v["u"][:, 0] / r_tip, RATE_EPS)
+            r, d = front_residuals(v["u"][:, 0], m.fingers[i].tip_radius)
             rs.append(w * r)
             if jac:
                 blk = np.zeros((m.K, 1, 3))
-                blk[:, 0, 0] = -w * d / r_tip
+                blk[:, 0, 0] = w * d
                 tb.add(row + np.arange(m.K), o["u"] + 3 * np.arange(m.K), blk)
             row += m.K
         return tb.residual(np.concatenate(rs))

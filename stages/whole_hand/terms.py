@@ -41,8 +41,7 @@ import numpy as np
 from stages.contact.bars import JOINT_STEP_MAX_DEG
 from stages.contact.terms import TERMS as FLOATING_TERMS
 from stages.geometry import so3
-from stages.geometry.penalty import (FRONT_MARGIN, RATE_EPS, RATE_MARGIN, limit_residuals,
-                                     sqrt_g)
+from stages.geometry.penalty import front_residuals, limit_residuals, rate_residuals
 from stages.hands.controllability import null_residual
 from stages.hands.kinematics import point_jacobian, tip_jacobian_derivatives
 from stages.optim.cost import Residual, TripletBuilder
@@ -298,14 +297,16 @@ def _rate_rows(q: np.ndarray, dt: float, order: int) -> tuple[np.ndarray, list]:
             [(prev, 1.0 / dt**2), (np.arange(T), -2.0 / dt**2), (nxt, 1.0 / dt**2)])
 
 
-class _RateLimits:
-    """sqrt(g(|d^k q| / limit - (1 - RATE_MARGIN))) on both signs, every coordinate."""
+class _RateLimits(ABC):
+    """sqrt(g(|d^k q| / limit - (1 - RATE_MARGIN))) on both signs, every coordinate; the two
+    rate terms differ in the order k of the difference and in the limit."""
 
     name = ""
     order = 1
 
+    @abstractmethod
     def limit(self, s: WholeHandState) -> np.ndarray:
-        raise NotImplementedError
+        """The limit of each coordinate (nq,)."""
 
     def evaluate(self, s: WholeHandState, jac: bool) -> Residual:
         m = s.model
@@ -316,8 +317,7 @@ class _RateLimits:
         rate, stencil = _rate_rows(s.q, m.floating.dt, self.order)
         lim = self.limit(s)[None, :]
         x = (rate / lim).ravel()
-        bound = np.full(x.shape, 1.0 - RATE_MARGIN)
-        r, d = limit_residuals(x, -bound, bound, RATE_EPS)
+        r, d = rate_residuals(x)
         if jac:
             n = len(x)
             inv = np.tile(1.0 / lim[0], len(rate))
@@ -358,13 +358,12 @@ class FingertipFront:
             if fin.tip_surface != "hemisphere":  # a sphere is usable all round
                 continue
             t = np.flatnonzero(m.c[:, j] > 0)
-            r_tip = fin.tip_radius
-            r, d = sqrt_g(FRONT_MARGIN - ck.u[t, 0] / r_tip, RATE_EPS)
+            r, d = front_residuals(ck.u[t, 0], fin.tip_radius)
             w = m.c[t, j]
             rs.append(w * r)
             if jac and len(t):
                 blk = np.zeros((len(t), 1, 3))
-                blk[:, 0, 0] = -w * d / r_tip
+                blk[:, 0, 0] = w * d
                 tb.add(row + np.arange(len(t)), m.U(t, j), blk)
             row += len(t)
         return tb.residual(np.concatenate(rs) if rs else np.zeros(0))
