@@ -128,24 +128,21 @@ def ik_batch(fin: Finger, target: np.ndarray, starts: np.ndarray, iterations: in
 
 def track_ik(fin: Finger, targets: np.ndarray, rng: np.random.Generator,
              q_start: np.ndarray | None = None, iterations: int = 60, damping: float = 1e-3,
-             restarts: int = 6, anchors: dict[int, np.ndarray] | None = None,
-             guide: np.ndarray | None = None, max_travel: float | None = None) -> np.ndarray:
+             restarts: int = 6, guide: np.ndarray | None = None,
+             max_travel: float | None = None) -> np.ndarray:
     """Joint coordinates (K, dof) putting the fingertip centre on ``targets`` (K, 3) in turn:
     damped least squares inside the joint limits, each target warm-started from the pose
-    before (so the poses follow each other, as a finger must; the first from ``q_start``, and
-    target k from ``anchors[k]`` where given; with a ``guide`` (K, dof), a path of poses the
-    finger should stay near, target k starts from the pose before moved as the guide moves);
+    before (so the poses follow each other, as a finger must; the first from ``q_start``; with
+    a ``guide`` (K, dof), a path of poses the finger should stay near, target k starts from
+    the pose before moved as the guide moves);
     where that start stalls, random starts, and of those that reach, the pose nearest the
     previous one is kept (failing all, the nearest miss). With ``max_travel`` (rad), no
     coordinate moves further than that from one target to the next (a finger that cannot
     follow its target falls behind rather than jump)."""
     q = np.zeros((len(targets), fin.dof))
     cur = np.clip(np.zeros(fin.dof) if q_start is None else q_start, fin.q_min, fin.q_max)
-    anchors = anchors or {}
     for kk, target in enumerate(targets):
-        if kk in anchors:
-            cur = np.clip(anchors[kk], fin.q_min, fin.q_max)
-        elif guide is not None and kk > 0:
+        if guide is not None and kk > 0:
             cur = np.clip(cur + guide[kk] - guide[kk - 1], fin.q_min, fin.q_max)
         best, err = _dls(fin, target, cur, iterations, damping)
         best, err = best[0], err[0]
