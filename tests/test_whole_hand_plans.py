@@ -16,7 +16,8 @@ import pytest
 from pipeline.app import compose_config
 from pipeline.regress import BASELINES, catalogue
 from pipeline.runner import prepare, run_pipeline
-from stages.contact.bars import (JOINT_STEP_MAX_DEG, PENETRATION_TOL, ROLLING_SLIDE_MAX,
+from stages.contact.bars import (CATALOGUE_ROLLING_MIN, CATALOGUE_VALID_MIN,
+                                 JOINT_STEP_MAX_DEG, PENETRATION_TOL, ROLLING_SLIDE_MAX,
                                  TIP_TOL)
 from stages.geometry import so3
 from stages.geometry.shapes import make_shape
@@ -137,8 +138,8 @@ def assert_executable(entry: Path, a: dict, meta: dict, cfg) -> dict:
 def test_every_designed_hand_plan_is_executable(catalogue_outputs):
     """The catalogue on the designed hand: every valid whole-hand plan executable by the
     independent check, every other one a known shortfall that the baselines record (with
-    its reason), and the counts of valid and rolling plans (true sliding under 10 mm per
-    contact) printed against the acceptance's 20 and 15."""
+    its reason), and at least CATALOGUE_VALID_MIN valid plans of which CATALOGUE_ROLLING_MIN
+    roll (true sliding under ROLLING_SLIDE_MAX per contact over the task)."""
     valid, rolling, short = [], [], []
     for task in catalogue():
         cfg, result = run(catalogue_outputs, task, "designed")
@@ -154,9 +155,10 @@ def test_every_designed_hand_plan_is_executable(catalogue_outputs):
         valid.append(task)
         if max(e["sliding_per_contact"], default=0.0) < ROLLING_SLIDE_MAX:
             rolling.append(task)
-    print(f"{len(valid)} of {len(valid) + len(short)} designed-hand plans valid "
-          f"(acceptance: 20), {len(rolling)} rolling (acceptance: 15); short: {short}")
-    assert valid and set(rolling) <= set(valid)
+    print(f"{len(valid)} of {len(valid) + len(short)} designed-hand plans valid, "
+          f"{len(rolling)} rolling; short: {short}")
+    assert len(valid) >= CATALOGUE_VALID_MIN, (valid, short)
+    assert len(rolling) >= CATALOGUE_ROLLING_MIN and set(rolling) <= set(valid), rolling
 
 
 def test_scene_has_link_frames_and_force_arrows(catalogue_outputs):

@@ -116,3 +116,30 @@ def test_collision_jacobian_includes_the_moving_object(shape, substeps):
         err = check_jacobian(fun, x, h=1e-7, scale=np.ones_like(x),
                              residual=_res(term, model))
         assert err <= 1e-4, f"seed {seed}: relative error {err:.2e}"
+
+
+def test_whole_hand_bounds_are_the_joint_ranges():
+    """The joints' stops are hard bounds of the whole-hand problem: every frame's q lies in
+    [q_min, q_max] after a solve that starts outside them, the fingertip points are free, and
+    the contact invariants are held."""
+    from stages.whole_hand.solve import bounds, solve
+
+    model, x = random_problem(3)
+    hand = model.hand
+    lo, hi = bounds(model)
+    _, q_lo, u_lo = model.split(lo)
+    _, q_hi, u_hi = model.split(hi)
+    assert np.array_equal(q_lo, np.tile(hand.q_min, (model.T, 1)))
+    assert np.array_equal(q_hi, np.tile(hand.q_max, (model.T, 1)))
+    assert np.all(np.isinf(u_lo)) and np.all(np.isinf(u_hi))
+    xf, q, u = model.split(x)
+    q = q.copy()
+    q[2] = hand.q_max + 0.3  # a frame past every stop
+    weights = {name: 0.0 for name in HAND_TERMS}
+    weights.update(jointAcceleration=1.0, jointLimits=0.0)
+    params = {"weights": weights, "substeps": 0,
+              "solver": {"ftol": 1e-12, "gtol": 1e-12, "max_step": 1.0,
+                         "curvature_floor": 1e-9}}
+    res = solve(model, model.join(xf, q, u), params, 5)
+    _, q_out, _ = model.split(res.x)
+    assert np.all(q_out >= hand.q_min - 1e-12) and np.all(q_out <= hand.q_max + 1e-12)

@@ -51,3 +51,7 @@ TIP_ANGLE_MAX_DEG = 90.0
 FINGER_CONE_SLACK = 1e-6
 #: the rolling fingertip: true sliding per contact over a task below this counts as rolling
 ROLLING_SLIDE_MAX = 10e-3  # m
+#: of the catalogue on the designed hand under profile=ci, at least this many whole-hand
+#: plans valid, and at least this many of them rolling
+CATALOGUE_VALID_MIN = 20
+CATALOGUE_ROLLING_MIN = 15

@@ -193,16 +193,20 @@ def roll_span(model: WholeHandModel, fs: FloatingState, j: int, f: Finger, span:
 
 
 def bounds(model: WholeHandModel) -> tuple[np.ndarray, np.ndarray]:
-    """The floating bounds with every contact invariant held at the plan's value."""
+    """The floating bounds with every contact invariant held at the plan's value, and the
+    joint ranges."""
     fm = model.floating
     lo_f, hi_f = floating_bounds(fm)
     L = fm.layout
     t, j = np.meshgrid(np.arange(fm.T), np.arange(fm.N), indexing="ij")
     ci = L.C(t.ravel(), j.ravel())
     lo_f[ci] = hi_f[ci] = model.c.ravel()
-    n_rest = model.n - model.n_floating
-    return (np.concatenate([lo_f, np.full(n_rest, -np.inf)]),
-            np.concatenate([hi_f, np.full(n_rest, np.inf)]))
+    # the joints' stops are hard: a drive cannot push through them, however the other terms
+    # pull (the jointLimits term keeps the plan off them by its knot)
+    n_u = model.n - model.n_floating - model.T * model.nq
+    hand = model.hand
+    return (np.concatenate([lo_f, np.tile(hand.q_min, model.T), np.full(n_u, -np.inf)]),
+            np.concatenate([hi_f, np.tile(hand.q_max, model.T), np.full(n_u, np.inf)]))
 
 
 def variable_scale(model: WholeHandModel) -> np.ndarray:
