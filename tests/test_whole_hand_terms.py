@@ -143,3 +143,49 @@ def test_whole_hand_bounds_are_the_joint_ranges():
     res = solve(model, model.join(xf, q, u), params, 5)
     _, q_out, _ = model.split(res.x)
     assert np.all(q_out >= hand.q_min - 1e-12) and np.all(q_out <= hand.q_max + 1e-12)
+
+
+@pytest.mark.parametrize("shape", [Sphere(0.03), Box(np.array([0.03, 0.02, 0.025]))],
+                         ids=lambda s: s.kind)
+def test_collision_residuals_are_coal_penetrations(shape):
+    """At the frames, the term's nonzero residuals are sqrt(g(pen)) of coal's penetrations of
+    every pair it covers: bodies of different fingers, each body with the object and the
+    table, and each body not starting on the palm with the palm."""
+    from stages.geometry.penalty import sqrt_g
+    from stages.hands import collision as col
+    from stages.whole_hand.solve import fixed_bodies
+
+    model, x = random_problem(21, shape=shape)
+    model.eps = 0.01
+    s = WholeHandState(model, x)
+    L = model.floating.layout
+    x = x.copy()
+    centre = model.base_R @ s.chains[0].o[:, 1].mean(axis=0) + model.base_p
+    for t in range(model.T):
+        x[L.P(t):L.P(t) + 3] = centre + 0.01 * t
+    model.obstacles = fixed_bodies(model.base_R, model.base_p, {"height": centre[2] - 0.02})
+    term = Collision(col.object_geometry(shape), shape.bounding_radius(), 0)
+    got = term.evaluate(WholeHandState(model, x), False).r
+    s = WholeHandState(model, x)
+    geom = col.object_geometry(shape)
+    pens = []
+    for t in range(model.T):
+        bodies = col.hand_bodies(model.hand, s.q[t])
+        T_obj = col.transform(model.base_R.T @ s.floating.Rm[t],
+                              model.base_R.T @ (s.floating.p[t] - model.base_p))
+        eye = col.transform(np.eye(3), np.zeros(3))
+        tf = [col.transform(b.R, b.p) for b in bodies]
+        for a, A in enumerate(bodies):
+            pens.append(col.query(A.geom, tf[a], geom, T_obj).penetration)
+            for ob in model.obstacles:
+                if ob.name == "palm" and col.starts_on_palm(model.hand.fingers[A.finger],
+                                                            A.link):
+                    continue
+                pens.append(col.query(A.geom, tf[a], ob.geom, eye).penetration)
+            for b in range(a + 1, len(bodies)):
+                if bodies[b].finger != A.finger:
+                    pens.append(col.query(A.geom, tf[a], bodies[b].geom,
+                                          tf[b]).penetration)
+    ref = sqrt_g(np.array(pens), model.eps)[0]
+    assert np.count_nonzero(ref) > 5
+    assert np.allclose(np.sort(got[got != 0]), np.sort(ref[ref != 0]), atol=1e-7)

@@ -16,6 +16,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from stages.geometry import so3
+from stages.hands import capsules
 
 _X_FROM_Z = so3.to_matrix(so3.from_axis_angle(np.array([0.0, 1.0, 0.0]), np.pi / 2))
 
@@ -116,6 +117,90 @@ def query(g1: Any, T1: Any, g2: Any, T2: Any) -> Contact:
     nn = math.sqrt(float(n @ n))
     return Contact(-float(d), np.array(res.getNearestPoint1(), dtype=float),
                    np.array(res.getNearestPoint2(), dtype=float), n / nn if nn > 0 else n)
+
+
+def _capsule(geom: Any) -> tuple[float, float] | None:
+    """(half length, radius) of a coal capsule or sphere (a capsule of zero length)."""
+    kind = type(geom).__name__
+    if kind == "Sphere":
+        return 0.0, float(geom.radius)
+    if kind == "Capsule":
+        return float(geom.halfLength), float(geom.radius)
+    return None
+
+
+def contacts(g1: Any, R1: np.ndarray, P1: np.ndarray, g2: Any, R2: np.ndarray,
+             P2: np.ndarray) -> capsules.Contacts:
+    """``query`` at M pose pairs, R (M, 3, 3) and P (M, 3), as arrays; g1 and g2 are one
+    geometry each or one per pair. In closed form (stages.hands.capsules) where g1 is a
+    capsule or sphere and g2 a capsule, sphere, half-space or box (coal where a capsule's
+    axis enters the box), from coal otherwise; every kind batched over its pairs."""
+    M = len(P1)
+    g1s = list(g1) if isinstance(g1, (list, tuple)) else [g1] * M
+    g2s = list(g2) if isinstance(g2, (list, tuple)) else [g2] * M
+    out = capsules.Contacts(np.zeros(M), np.zeros((M, 3)), np.zeros((M, 3)),
+                            np.zeros((M, 3)))
+    if not M:
+        return out
+    geoms = {id(g): g for g in g1s + g2s}
+    i1 = np.array([id(g) for g in g1s])
+    i2 = np.array([id(g) for g in g2s])
+
+    def capsule_table(ids: np.ndarray) -> np.ndarray:
+        """(half length, radius) of each pair's geometry, NaN where it is no capsule."""
+        u, inv = np.unique(ids, return_inverse=True)
+        table = np.array([_capsule(geoms[int(i)]) or (np.nan, np.nan) for i in u])
+        return table[inv.ravel()]
+
+    hr1, hr2 = capsule_table(i1), capsule_table(i2)
+    on1 = ~np.isnan(hr1[:, 0])
+    a1 = R1[:, :, 2]  # coal's capsule lies along its z
+    todo = np.ones(M, dtype=bool)
+
+    def put(rows: np.ndarray, hit: capsules.Contacts) -> None:
+        for name in ("penetration", "point1", "point2", "normal"):
+            getattr(out, name)[rows] = getattr(hit, name)
+        todo[rows] = False
+
+    both = np.flatnonzero(on1 & ~np.isnan(hr2[:, 0]))
+    if len(both):
+        put(both, capsules.capsule_capsule(P1[both], a1[both], hr1[both, 0], hr1[both, 1],
+                                           P2[both], R2[both][:, :, 2], hr2[both, 0],
+                                           hr2[both, 1]))
+    for key in np.unique(i2[on1 & todo]):
+        g = geoms[int(key)]
+        rows = np.flatnonzero(on1 & todo & (i2 == key))
+        kind = type(g).__name__
+        if kind == "Halfspace":
+            n = R2[rows] @ np.array(g.n, dtype=float)
+            put(rows, capsules.capsule_halfspace(
+                P1[rows], a1[rows], hr1[rows, 0], hr1[rows, 1], n,
+                float(g.d) + np.einsum("ma,ma->m", n, P2[rows])))
+        elif kind == "Box":
+            hit = capsules.capsule_box(P1[rows], a1[rows], hr1[rows, 0], hr1[rows, 1],
+                                       P2[rows], R2[rows], np.array(g.halfSide, dtype=float))
+            put(rows, hit)
+            # where the axis enters the box, coal's depth (the least separating
+            # translation), which the closed form underestimates
+            todo[rows[hit.penetration >= hr1[rows, 1]]] = True
+    rest = np.flatnonzero(todo)
+    if len(rest):
+        put(rest, _coal([g1s[i] for i in rest], R1[rest], P1[rest], [g2s[i] for i in rest],
+                        R2[rest], P2[rest]))
+    return out
+
+
+def _coal(g1s: list, R1: np.ndarray, P1: np.ndarray, g2s: list, R2: np.ndarray,
+          P2: np.ndarray) -> capsules.Contacts:
+    hits = [query(g1s[m], transform(R1[m], P1[m]), g2s[m], transform(R2[m], P2[m]))
+            for m in range(len(P1))]
+    if not hits:
+        z = np.zeros((0, 3))
+        return capsules.Contacts(np.zeros(0), z, z, z)
+    return capsules.Contacts(np.array([h.penetration for h in hits]),
+                             np.array([h.point1 for h in hits]),
+                             np.array([h.point2 for h in hits]),
+                             np.array([h.normal for h in hits]))
 
 
 @dataclass

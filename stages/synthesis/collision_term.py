@@ -1,8 +1,9 @@
 """The collision term of 000's synthesis: sum over body pairs of g(penetration), as residuals
 sqrt(g(pen)). Bodies: the fingers' capsule links and tip spheres, the object at each keyframe,
 the palm (the half-space below its plane; links that start at a finger's base start on it
-and are left out) and the table. Penetrations come from coal with witness points and the
-normal n from body 1 to body 2; with the witnesses held in their bodies (the envelope
+and are left out) and the table. Penetrations come from collision.contacts (closed forms for
+capsules against capsules, half-spaces and boxes; coal otherwise) with witness points and
+the normal n from body 1 to body 2; with the witnesses held in their bodies (the envelope
 theorem), d pen = n . (d w_1 - d w_2)."""
 from __future__ import annotations
 
@@ -98,34 +99,29 @@ class Collision:
         ks, js = np.nonzero(near)  # keyframe by keyframe, the pairs in order
         if not len(ks):
             return tb.residual(res)
-        hits = []
-        poses: dict[tuple[int, int], Any] = {}  # (body id, keyframe): each pose built once
-
-        def pose(body: Any, k: int) -> Any:
-            key = (id(body), k)
-            if key not in poses:
-                poses[key] = col.transform(body.R[k], body.p[k])
-            return poses[key]
-
-        for k, j in zip(ks, js):
-            a, B = pairs[j]
-            A = bodies[a]
-            other = B if isinstance(B, Obstacle) else bodies[B]
-            hits.append(col.query(A.geom, pose(A, k), other.geom, pose(other, k)))
-        r, d = sqrt_g(np.array([c.penetration for c in hits]), m.eps)
+        # every near pair at every keyframe in one batch of closed forms (coal for the rest)
+        first = [pairs[j][0] for j in js]
+        second = [pairs[j][1] if isinstance(pairs[j][1], Obstacle) else bodies[pairs[j][1]]
+                  for j in js]
+        hit = col.contacts([bodies[a].geom for a in first],
+                           np.array([bodies[a].R[k] for a, k in zip(first, ks)]),
+                           np.array([bodies[a].p[k] for a, k in zip(first, ks)]),
+                           [o.geom for o in second],
+                           np.array([o.R[k] for o, k in zip(second, ks)]),
+                           np.array([o.p[k] for o, k in zip(second, ks)]))
+        pen, w1, w2, nrm = hit.penetration, hit.point1, hit.point2, hit.normal
+        r, d = sqrt_g(pen, m.eps)
         rows = ks * len(pairs) + js
         res[rows] = r
         if jac:
             pending: list = []  # (finger, link, keyframe, witness, coef, row)
-            for k, j, row, c, dk in zip(ks, js, rows, hits, d):
-                if dk == 0.0:
-                    continue
-                a, B = pairs[j]
-                pending.append((bodies[a].finger, bodies[a].link, k, c.point1, dk * c.normal,
-                                row))
+            for i in np.flatnonzero(d != 0.0):
+                a, B = pairs[js[i]]
+                pending.append((bodies[a].finger, bodies[a].link, ks[i], w1[i],
+                                d[i] * nrm[i], rows[i]))
                 if not isinstance(B, Obstacle):
-                    pending.append((bodies[B].finger, bodies[B].link, k, c.point2,
-                                    -dk * c.normal, row))
+                    pending.append((bodies[B].finger, bodies[B].link, ks[i], w2[i],
+                                    -d[i] * nrm[i], rows[i]))
             if pending:
                 self._flush(tb, s, pending)
         return tb.residual(res)

@@ -10,7 +10,11 @@ p = (1 - s) p_t + s p_{t+1}, orientation exp((1 - s) delta_t + s delta_{t+1}) sl
 q_ref,t+1, s): the interpolation of the problem's own variables, so a sample's derivatives
 are those of a frame, split (1 - s) and s between the two frames.
 
-Penetrations come from coal with witness points and the normal n from body 1 to body 2; with
+Penetrations between finger bodies (capsules and spheres) and of finger bodies with
+half-spaces (palm, table) and with a sphere, capsule or box object are closed forms
+(stages.hands.capsules), vectorised over every sample and pair; against any other body, and
+where a link's axis enters a box, they come from coal. Each has witness points and
+the normal n from body 1 to body 2; with
 the witnesses held in their bodies (the envelope theorem), d pen = n . (d w_1 - d w_2). A
 witness on finger link l moves with the joints up to l, d w = sum_m w_m x (w - o_m) dtheta_m;
 one on the object moves with the object, d w = dp + dtheta x (w - p), dtheta = J_l(delta)
@@ -24,6 +28,7 @@ import numpy as np
 
 from stages.geometry import so3
 from stages.geometry.penalty import sqrt_g
+from stages.hands import capsules
 from stages.hands import collision as col
 from stages.optim.cost import Residual, TripletBuilder
 from stages.hands.kinematics import finger_fk
@@ -79,18 +84,17 @@ class Collision:
         self.object_radius = float(object_radius)
         self.substeps = int(substeps)
         self._static: tuple | None = None
+        self._box: tuple | None = None
 
     @staticmethod
-    def _link_blocks(s: WholeHandState, chains: list, finger: int, items: list) -> np.ndarray:
-        """coef . d w / d q_finger (B, dof) for witnesses w on the finger's links: items of
-        (link, sample, witness, coef); joint m moves a point on link l >= m by
-        w_m x (w - o_m), so the row is w_m . ((w - o_m) x coef)."""
+    def _link_blocks(s: WholeHandState, chains: list, finger: int, link: np.ndarray,
+                     t: np.ndarray, W: np.ndarray, coef: np.ndarray) -> np.ndarray:
+        """coef . d w / d q_finger (B, dof) for witnesses W (B, 3) on the finger's links
+        ``link`` at samples t: joint m moves a point on link l >= m by w_m x (w - o_m), so the
+        row is w_m . ((w - o_m) x coef)."""
         f = s.model.hand.fingers[finger]
         st = chains[finger]
-        link = np.minimum(np.array([it[0] for it in items]), f.joints - 1)
-        t = np.array([it[1] for it in items])
-        W = np.array([it[2] for it in items])
-        coef = np.array([it[3] for it in items])
+        link = np.minimum(link, f.joints - 1)
         lever = W[:, None, :] - st.o[t]  # (B, k, 3)
         dtheta = np.einsum("bka,bka->bk", st.w[t], so3.cross(lever, coef[:, None, :]))
         dtheta *= np.arange(f.joints)[None, :] <= link[:, None]
@@ -111,13 +115,23 @@ class Collision:
             self._static = (obs, ia[keep], ib[keep])
         return self._static
 
+    def _object_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """The object's bounding box in its own frame (centre, half extents): a tighter
+        broad phase than its bounding sphere."""
+        if self._box is None:
+            g = self.object_geom
+            g.computeLocalAABB()
+            lo = np.array(g.aabb_local.min_, dtype=float)
+            hi = np.array(g.aabb_local.max_, dtype=float)
+            self._box = (0.5 * (lo + hi), 0.5 * (hi - lo))
+        return self._box
+
     def evaluate(self, s: WholeHandState, jac: bool) -> Residual:
         m = s.model
         fs = s.floating
         fm = m.floating
         Rb, bp = m.base_R, m.base_p
         slices = m.hand.q_slices()
-        eye = col.transform(np.eye(3), np.zeros(3))
         smp = Samples.between(m.T, self.substeps)
         K = len(smp)
         if self.substeps:
@@ -130,94 +144,100 @@ class Collision:
             p_world = smp.mix(fs.p)
         else:
             chains, R_obj, Jl, p_world = s.chains, fs.Rm, fs.Jl, fs.p
-        # every body at every sample: R (K, B, 3, 3), P (K, B, 3)
+        # every body at every sample: R (K, B, 3, 3), P (K, B, 3); as capsules, the axis
+        # (coal's capsule lies along its z), half length and radius
         bodies = col.chain_bodies(m.hand.fingers, chains, slice(None))
         obs_pairs, ia, ib = self._pairs(m, bodies)
         nb = len(bodies)
         R = np.stack([b.R for b in bodies], axis=1)
         P = np.stack([b.p for b in bodies], axis=1)
+        axis = R[..., :, 2]
         rad = np.array([b.radius for b in bodies])
-        # broad phase for every sample and pair at once: bounding spheres, planes
-        near_pair = (np.linalg.norm(P[:, ia] - P[:, ib], axis=2)
-                     <= rad[ia] + rad[ib] + m.eps)  # (K, pairs)
-        p_obj = (p_world - bp) @ Rb  # (K, 3), palm frame
-        near_obj = (np.linalg.norm(P - p_obj[:, None], axis=2)
-                    <= rad + self.object_radius + m.eps)  # (K, B)
-        near_fix = np.zeros((K, len(obs_pairs)), dtype=bool)
-        for k, (a, ob) in enumerate(obs_pairs):
-            near_fix[:, k] = ~ob.far(P[:, a], rad[a], m.eps)
+        half = np.array([float(getattr(b.geom, "halfLength", 0.0)) for b in bodies])
+        crad = np.array([float(b.geom.radius) for b in bodies])
+        fin = np.array([b.finger for b in bodies])
+        lnk = np.array([b.link for b in bodies])
         per_sample = len(ia) + nb + len(obs_pairs)
-        # near pairs: (row, coal result, body A, body B or None, whether B is the object,
-        # sample)
-        near: list[tuple] = []
-        TA: dict[tuple[int, int], Any] = {}
-
-        def tr(k: int, a: int) -> Any:
-            if (k, a) not in TA:
-                TA[(k, a)] = col.transform(R[k, a], P[k, a])
-            return TA[(k, a)]
-
-        for k, i in zip(*np.nonzero(near_pair)):
-            A, B = bodies[ia[i]], bodies[ib[i]]
-            near.append((k * per_sample + i, col.query(A.geom, tr(k, ia[i]), B.geom,
-                                                       tr(k, ib[i])), A, B, False, k))
-        T_obj: dict[int, Any] = {}
-        for k, a in zip(*np.nonzero(near_obj)):
-            if k not in T_obj:
-                T_obj[k] = col.transform(Rb.T @ R_obj[k], p_obj[k])
-            near.append((k * per_sample + len(ia) + a,
-                         col.query(bodies[a].geom, tr(k, a), self.object_geom, T_obj[k]),
-                         bodies[a], None, True, k))
-        for k, i in zip(*np.nonzero(near_fix)):
-            a, ob = obs_pairs[i]
-            near.append((k * per_sample + len(ia) + nb + i,
-                         col.query(bodies[a].geom, tr(k, a), ob.geom, eye), bodies[a], None,
-                         False, k))
+        p_obj = (p_world - bp) @ Rb  # (K, 3), palm frame
+        R_op = np.einsum("ba,kbc->kac", Rb, R_obj)  # the object's orientation, palm frame
+        # near pairs, in chunks of (rows, Contacts, body A, body B or -1, on the object, k)
+        chunks: list[tuple] = []
+        # finger bodies against each other: bounding spheres, then capsules in closed form
+        kk, ii = np.nonzero(np.linalg.norm(P[:, ia] - P[:, ib], axis=2)
+                            <= rad[ia] + rad[ib] + m.eps)
+        A, B = ia[ii], ib[ii]
+        chunks.append((kk * per_sample + ii,
+                       capsules.capsule_capsule(P[kk, A], axis[kk, A], half[A], crad[A],
+                                                P[kk, B], axis[kk, B], half[B], crad[B]),
+                       A, B, False, kk))
+        # against the object: its bounding box and sphere, then collision.contacts
+        box_c, box_h = self._object_box()
+        loc = np.einsum("kac,kba->kbc", R_op, P - p_obj[:, None]) - box_c
+        out = np.linalg.norm(np.maximum(np.abs(loc) - box_h, 0.0), axis=2)
+        near_obj = (out <= rad + m.eps) & (np.linalg.norm(P - p_obj[:, None], axis=2)
+                                           <= rad + self.object_radius + m.eps)
+        kk, aa = np.nonzero(near_obj)
+        chunks.append((kk * per_sample + len(ia) + aa,
+                       col.contacts([bodies[a].geom for a in aa], R[kk, aa], P[kk, aa],
+                                    self.object_geom, R_op[kk], p_obj[kk]),
+                       aa, np.full(len(kk), -1), True, kk))
+        # against the palm, the table, fixed obstacles (fixed in the palm frame)
+        for i, (a, ob) in enumerate(obs_pairs):
+            kk = np.flatnonzero(~ob.far(P[:, a], rad[a], m.eps))
+            if len(kk):
+                chunks.append((kk * per_sample + len(ia) + nb + i,
+                               col.contacts(bodies[a].geom, R[kk, a], P[kk, a], ob.geom,
+                                            np.broadcast_to(np.eye(3), (len(kk), 3, 3)),
+                                            np.zeros((len(kk), 3))),
+                               np.full(len(kk), a), np.full(len(kk), -1), False, kk))
         res = np.zeros(K * per_sample)
         tb = TripletBuilder()
-        if not near:
+        rows = np.concatenate([c[0] for c in chunks])
+        if not len(rows):
             return tb.residual(res)
-        pen = np.array([it[1].penetration for it in near])
+        pen = np.concatenate([c[1].penetration for c in chunks])
         r, d = sqrt_g(pen, m.eps)
-        rows = np.array([it[0] for it in near])
         res[rows] = r
-        if jac:
-            per_finger: dict[int, list] = {}
-            obj_rows, obj_k, obj_p, obj_d = [], [], [], []
-            for (row, c, A, B, on_obj, k), dk in zip(near, d):
-                if dk == 0.0:
-                    continue
-                per_finger.setdefault(A.finger, []).append((A.link, k, c.point1,
-                                                            dk * c.normal, row))
-                if B is not None:  # the other body's witness moves the other way
-                    per_finger.setdefault(B.finger, []).append((B.link, k, c.point2,
-                                                                -dk * c.normal, row))
-                elif on_obj:  # the object's witness moves with the object's pose
-                    n_w = Rb @ (dk * c.normal)
-                    lever = Rb @ c.point2 + bp - p_world[k]
-                    obj_rows.append(row)
-                    obj_k.append(k)
-                    obj_p.append(-n_w)
-                    obj_d.append(n_w @ so3.skew(lever) @ Jl[k])
-            # a sample's derivative goes (1 - s) to frame a and s to frame b
-            split = ((smp.a, 1.0 - smp.s), (smp.b, smp.s))
-            for i, items in per_finger.items():
-                blocks = self._link_blocks(s, chains, i, items)
-                ks = np.array([it[1] for it in items])
-                rws = np.array([it[4] for it in items])
-                for frame, wgt in split:
-                    w = wgt[ks]
-                    keep = w > 0
-                    tb.add(rws[keep], m.Q(frame[ks][keep], slices[i].start),
-                           (w[keep, None] * blocks[keep])[:, None, :])
-            if obj_rows:
-                L = fm.layout
-                ks = np.array(obj_k)
-                rws = np.array(obj_rows)
-                bp_, bd_ = np.array(obj_p), np.array(obj_d)
-                for frame, wgt in split:
-                    w = wgt[ks]
-                    keep = w > 0
-                    tb.add(rws[keep], L.P(frame[ks][keep]), (w[keep, None] * bp_[keep])[:, None, :])
-                    tb.add(rws[keep], L.D(frame[ks][keep]), (w[keep, None] * bd_[keep])[:, None, :])
+        if not jac:
+            return tb.residual(res)
+        w1 = np.concatenate([c[1].point1 for c in chunks])
+        w2 = np.concatenate([c[1].point2 for c in chunks])
+        nrm = np.concatenate([c[1].normal for c in chunks]) * d[:, None]
+        A = np.concatenate([c[2] for c in chunks])
+        B = np.concatenate([c[3] for c in chunks])
+        on_obj = np.concatenate([np.full(len(c[0]), c[4]) for c in chunks])
+        ks = np.concatenate([c[5] for c in chunks])
+        act = d != 0.0
+        # body A's witness moves along the normal's penetration, body B's the other way
+        other = act & (B >= 0)
+        bod = np.concatenate([A[act], B[other]])
+        W = np.concatenate([w1[act], w2[other]])
+        coef = np.concatenate([nrm[act], -nrm[other]])
+        kb = np.concatenate([ks[act], ks[other]])
+        rb = np.concatenate([rows[act], rows[other]])
+        # a sample's derivative goes (1 - s) to frame a and s to frame b
+        split = ((smp.a, 1.0 - smp.s), (smp.b, smp.s))
+        for i in np.unique(fin[bod]):
+            sel = fin[bod] == i
+            blocks = self._link_blocks(s, chains, int(i), lnk[bod[sel]], kb[sel], W[sel],
+                                       coef[sel])
+            for frame, wgt in split:
+                w = wgt[kb[sel]]
+                keep = w > 0
+                tb.add(rb[sel][keep], m.Q(frame[kb[sel]][keep], slices[int(i)].start),
+                       (w[keep, None] * blocks[keep])[:, None, :])
+        ob = act & on_obj
+        if ob.any():  # the object's witness moves with the object's pose
+            n_w = nrm[ob] @ Rb.T
+            lever = w2[ob] @ Rb.T + bp - p_world[ks[ob]]
+            d_p = -n_w
+            d_d = np.einsum("ma,mab->mb", so3.cross(n_w, lever), Jl[ks[ob]])
+            L = fm.layout
+            for frame, wgt in split:
+                w = wgt[ks[ob]]
+                keep = w > 0
+                fr = frame[ks[ob]][keep]
+                tb.add(rows[ob][keep], L.P(fr), (w[keep, None] * d_p[keep])[:, None, :])
+                tb.add(rows[ob][keep], L.D(fr), (w[keep, None] * d_d[keep])[:, None, :])
         return tb.residual(res)
+
