@@ -43,6 +43,18 @@ def random_problem(seed: int, shape=None, coupled: bool = False):
     return model, model.join(xf, q, u)
 
 
+def object_among_fingers(model, x, drift: float = 0.0):
+    """x with the object's world position near the hand's links (moving ``drift`` m per
+    frame along x, y and z), and that position at the first frame."""
+    s = WholeHandState(model, x)
+    L = model.floating.layout
+    x = x.copy()
+    centre = model.base_R @ s.chains[0].o[:, 1].mean(axis=0) + model.base_p
+    for t in range(model.T):
+        x[L.P(t):L.P(t) + 3] = centre + drift * t
+    return x, centre
+
+
 def _fun(term, model):
     def fun(z):
         res = term.evaluate(WholeHandState(model, z), True)
@@ -98,13 +110,8 @@ def test_collision_jacobian_includes_the_moving_object(shape, substeps):
     for seed in range(3):
         model, x = random_problem(10 + seed, shape=shape)
         model.eps = 0.01
-        # put the object among the fingers: its world position near the hand's links
-        s = WholeHandState(model, x)
+        x, _ = object_among_fingers(model, x)
         L = model.floating.layout
-        x = x.copy()
-        centre = model.base_R @ s.chains[0].o[:, 1].mean(axis=0) + model.base_p
-        for t in range(model.T):
-            x[L.P(t):L.P(t) + 3] = centre
         table = FixedBody("table", col.halfspace([0, 0, 1], 0.0), plane=(np.array([0, 0, 1.0]),
                                                                         0.0))
         model.obstacles = [table]
@@ -157,12 +164,7 @@ def test_collision_residuals_are_coal_penetrations(shape):
 
     model, x = random_problem(21, shape=shape)
     model.eps = 0.01
-    s = WholeHandState(model, x)
-    L = model.floating.layout
-    x = x.copy()
-    centre = model.base_R @ s.chains[0].o[:, 1].mean(axis=0) + model.base_p
-    for t in range(model.T):
-        x[L.P(t):L.P(t) + 3] = centre + 0.01 * t
+    x, centre = object_among_fingers(model, x, drift=0.01)
     model.obstacles = fixed_bodies(model.base_R, model.base_p, {"height": centre[2] - 0.02})
     term = Collision(col.object_geometry(shape), shape.bounding_radius(), 0)
     got = term.evaluate(WholeHandState(model, x), False).r
