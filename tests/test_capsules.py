@@ -148,3 +148,34 @@ def test_box_signed_distance_inside_and_out():
     assert np.allclose(sd, [-0.01, -0.001, np.hypot(0.01, 0.01), 0.02])
     assert np.allclose(grad[1], [1, 0, 0]) and np.allclose(grad[3], [0, 0, -1])
     assert np.allclose(near[1], [0.02, 0, 0]) and np.allclose(near[2], [0.02, 0.01, 0])
+
+
+def test_contacts_mixes_closed_forms_and_coal_in_one_batch():
+    """collision.contacts over one batch of every kind, per pair geometries: capsules and
+    spheres against capsules, half-spaces, boxes (axes inside them too) and an ellipsoid,
+    and a box against a sphere (both from coal); every pair as coal answers it alone."""
+    import coal
+
+    rng = np.random.default_rng(5)
+    link = col.capsule_x(0.006, 0.04)[0]
+    tip = col.sphere(0.008)
+    others = [link, tip, col.halfspace([0.2, 0.1, 1.0], 0.003), col.box([0.03, 0.02, 0.025]),
+              coal.Ellipsoid(0.03, 0.02, 0.015)]
+    g1, g2 = [], []
+    for a in (link, tip):
+        for b in others:
+            g1 += [a] * 12
+            g2 += [b] * 12
+    g1 += [col.box([0.01, 0.02, 0.01])] * 12
+    g2 += [tip] * 12
+    M = len(g1)
+    R1 = so3.to_matrix(so3.normalize(rng.normal(size=(M, 4))))
+    R2 = so3.to_matrix(so3.normalize(rng.normal(size=(M, 4))))
+    P1, P2 = rng.uniform(-0.03, 0.03, (M, 3)), rng.uniform(-0.005, 0.005, (M, 3))
+    got = col.contacts(g1, R1, P1, g2, R2, P2)
+    for m in range(M):
+        ref = col.query(g1[m], col.transform(R1[m], P1[m]), g2[m],
+                        col.transform(R2[m], P2[m]))
+        assert got.penetration[m] == pytest.approx(ref.penetration, abs=1e-7), m
+        if ref.penetration < -1e-4:
+            assert np.allclose(got.normal[m], ref.normal, atol=1e-5), m
