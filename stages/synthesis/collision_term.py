@@ -99,16 +99,17 @@ class Collision:
         ks, js = np.nonzero(near)  # keyframe by keyframe, the pairs in order
         if not len(ks):
             return tb.residual(res)
-        # every near pair at every keyframe in one batch of closed forms (coal for the rest)
-        first = [pairs[j][0] for j in js]
-        second = [pairs[j][1] if isinstance(pairs[j][1], Obstacle) else bodies[pairs[j][1]]
-                  for j in js]
-        hit = col.contacts([bodies[a].geom for a in first],
-                           np.array([bodies[a].R[k] for a, k in zip(first, ks)]),
-                           np.array([bodies[a].p[k] for a, k in zip(first, ks)]),
-                           [o.geom for o in second],
-                           np.array([o.R[k] for o, k in zip(second, ks)]),
-                           np.array([o.p[k] for o, k in zip(second, ks)]))
+        # every near pair at every keyframe in one batch of closed forms (coal for the rest);
+        # the bodies, then the obstacles, stacked over keyframes
+        items = bodies + list(self.obstacles)
+        R_all = np.stack([it.R for it in items], axis=1)  # (K, bodies + obstacles, 3, 3)
+        P_all = np.stack([it.p for it in items], axis=1)
+        slot = {id(ob): len(bodies) + i for i, ob in enumerate(self.obstacles)}
+        ia = np.array([a for a, _ in pairs])
+        ib = np.array([slot[id(B)] if isinstance(B, Obstacle) else B for _, B in pairs])
+        a_k, b_k = ia[js], ib[js]
+        hit = col.contacts([items[a].geom for a in a_k], R_all[ks, a_k], P_all[ks, a_k],
+                           [items[b].geom for b in b_k], R_all[ks, b_k], P_all[ks, b_k])
         pen, w1, w2, nrm = hit.penetration, hit.point1, hit.point2, hit.normal
         r, d = sqrt_g(pen, m.eps)
         rows = ks * len(pairs) + js

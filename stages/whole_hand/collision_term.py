@@ -28,7 +28,6 @@ import numpy as np
 
 from stages.geometry import so3
 from stages.geometry.penalty import sqrt_g
-from stages.hands import capsules
 from stages.hands import collision as col
 from stages.optim.cost import Residual, TripletBuilder
 from stages.hands.kinematics import finger_fk
@@ -144,33 +143,30 @@ class Collision:
             p_world = smp.mix(fs.p)
         else:
             chains, R_obj, Jl, p_world = s.chains, fs.Rm, fs.Jl, fs.p
-        # every body at every sample: R (K, B, 3, 3), P (K, B, 3); as capsules, the axis
-        # (coal's capsule lies along its z), half length and radius
+        # every body at every sample: R (K, B, 3, 3), P (K, B, 3)
         bodies = col.chain_bodies(m.hand.fingers, chains, slice(None))
         obs_pairs, ia, ib = self._pairs(m, bodies)
         nb = len(bodies)
         R = np.stack([b.R for b in bodies], axis=1)
         P = np.stack([b.p for b in bodies], axis=1)
-        axis = R[..., :, 2]
         rad = np.array([b.radius for b in bodies])
-        half = np.array([float(getattr(b.geom, "halfLength", 0.0)) for b in bodies])
-        crad = np.array([float(b.geom.radius) for b in bodies])
         fin = np.array([b.finger for b in bodies])
         lnk = np.array([b.link for b in bodies])
+        geoms = [b.geom for b in bodies]
         per_sample = len(ia) + nb + len(obs_pairs)
         p_obj = (p_world - bp) @ Rb  # (K, 3), palm frame
         R_op = np.einsum("ba,kbc->kac", Rb, R_obj)  # the object's orientation, palm frame
         # near pairs, in chunks of (rows, Contacts, body A, body B or -1, on the object, k)
         chunks: list[tuple] = []
-        # finger bodies against each other: bounding spheres, then capsules in closed form
+        # finger bodies against each other: bounding spheres, then collision.contacts
         kk, ii = np.nonzero(np.linalg.norm(P[:, ia] - P[:, ib], axis=2)
                             <= rad[ia] + rad[ib] + m.eps)
         A, B = ia[ii], ib[ii]
         chunks.append((kk * per_sample + ii,
-                       capsules.capsule_capsule(P[kk, A], axis[kk, A], half[A], crad[A],
-                                                P[kk, B], axis[kk, B], half[B], crad[B]),
+                       col.contacts([geoms[a] for a in A], R[kk, A], P[kk, A],
+                                    [geoms[b] for b in B], R[kk, B], P[kk, B]),
                        A, B, False, kk))
-        # against the object: its bounding box and sphere, then collision.contacts
+        # against the object: its bounding box and sphere
         box_c, box_h = self._object_box()
         loc = np.einsum("kac,kba->kbc", R_op, P - p_obj[:, None]) - box_c
         out = np.linalg.norm(np.maximum(np.abs(loc) - box_h, 0.0), axis=2)
@@ -178,18 +174,22 @@ class Collision:
                                            <= rad + self.object_radius + m.eps)
         kk, aa = np.nonzero(near_obj)
         chunks.append((kk * per_sample + len(ia) + aa,
-                       col.contacts([bodies[a].geom for a in aa], R[kk, aa], P[kk, aa],
+                       col.contacts([geoms[a] for a in aa], R[kk, aa], P[kk, aa],
                                     self.object_geom, R_op[kk], p_obj[kk]),
                        aa, np.full(len(kk), -1), True, kk))
         # against the palm, the table, fixed obstacles (fixed in the palm frame)
-        for i, (a, ob) in enumerate(obs_pairs):
-            kk = np.flatnonzero(~ob.far(P[:, a], rad[a], m.eps))
-            if len(kk):
-                chunks.append((kk * per_sample + len(ia) + nb + i,
-                               col.contacts(bodies[a].geom, R[kk, a], P[kk, a], ob.geom,
-                                            np.broadcast_to(np.eye(3), (len(kk), 3, 3)),
-                                            np.zeros((len(kk), 3))),
-                               np.full(len(kk), a), np.full(len(kk), -1), False, kk))
+        if obs_pairs:
+            ob_a = np.array([a for a, _ in obs_pairs])
+            near_fix = np.stack([~ob.far(P[:, a], rad[a], m.eps) for a, ob in obs_pairs],
+                                axis=1)  # (K, pairs)
+            kk, ii = np.nonzero(near_fix)
+            aa = ob_a[ii]
+            chunks.append((kk * per_sample + len(ia) + nb + ii,
+                           col.contacts([geoms[a] for a in aa], R[kk, aa], P[kk, aa],
+                                        [obs_pairs[i][1].geom for i in ii],
+                                        np.broadcast_to(np.eye(3), (len(kk), 3, 3)),
+                                        np.zeros((len(kk), 3))),
+                           aa, np.full(len(kk), -1), False, kk))
         res = np.zeros(K * per_sample)
         tb = TripletBuilder()
         rows = np.concatenate([c[0] for c in chunks])
