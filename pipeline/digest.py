@@ -61,8 +61,10 @@ def _package_of(path: Path, top: str) -> str:
     return ".".join(parts)
 
 
-def _imports(path: Path, top: str) -> set[str]:
-    """Module names inside ``top`` that the file imports (absolute and relative)."""
+@lru_cache(maxsize=None)
+def _imports(path: Path, top: str) -> frozenset[str]:
+    """Module names inside ``top`` that the file imports (absolute and relative); parsed once
+    per process, as the stages of one run share most of their files."""
     tree = ast.parse(path.read_text(), filename=str(path))
     mod = _package_of(path, top)
     is_pkg = path.name == "__init__.py"
@@ -81,7 +83,7 @@ def _imports(path: Path, top: str) -> set[str]:
                 base = node.module or ""
             found.add(base)
             found.update(f"{base}.{a.name}" for a in node.names)
-    return {n for n in found if n == top or n.startswith(top + ".")}
+    return frozenset(n for n in found if n == top or n.startswith(top + "."))
 
 
 @lru_cache(maxsize=None)

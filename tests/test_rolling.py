@@ -87,3 +87,32 @@ def test_rates_solve_the_nine_equations_for_three_joints():
     assert np.allclose(J @ dq, v + np.cross(w, c - p0), atol=1e-12)  # no slip (2.21)
     assert np.allclose(st.R_tip[0] @ du, dr, atol=1e-12)  # tangential (2.24), R_o = I
     assert abs(u0 @ du) < 1e-15 and abs(shape.project(r0[None])[1][0] @ dr) < 1e-12
+
+
+def test_integration_stops_at_the_first_frame_it_is_told_to():
+    f = finger()
+    shape = Sphere(0.03)
+    q0 = np.array([0.2, 0.4, -0.9])
+    u0, r0, p0 = touching(f, shape, q0, np.array([0.8, 0.5, 0.2]))
+    T, dt = 15, 0.05
+    t = dt * np.arange(T)
+    w = np.array([0.3, -0.5, 0.4])
+    p = p0 + np.array([0.004, -0.002, 0.003]) * t[:, None]
+    quat = so3.exp(w * t[:, None])
+    full = integrate(f, shape, q0, u0, r0, t, p, quat)
+    # a bound the rolled joint 1 crosses part way
+    moved = np.abs(full.q[:, 0] - q0[0])
+    bound = 0.5 * moved.max()
+    first = int(np.flatnonzero(moved > bound)[0])
+    calls = []
+
+    def stop(q_a, q_b, residual):
+        calls.append(residual)
+        return bool(abs(q_b[0] - q0[0]) > bound)
+
+    part = integrate(f, shape, q0, u0, r0, t, p, quat, stop=stop)
+    assert 1 < first < T - 1
+    assert len(part.q) == first + 1 and len(calls) == first
+    assert np.array_equal(part.q, full.q[:first + 1])
+    assert np.array_equal(part.r, full.r[:first + 1])
+    assert np.array_equal(part.residual, full.residual[:first + 1])

@@ -152,7 +152,7 @@ class FloatingState:
         self.omega = (self.phi[1:] + self.phi[:-1]) / (2 * dt)  # (T, 3) body
         self.omega_dot = (self.phi[1:] - self.phi[:-1]) / dt**2
         Iw = self.omega @ I.T
-        self.Ldot = self.omega_dot @ I.T + np.cross(self.omega, Iw)
+        self.Ldot = self.omega_dot @ I.T + so3.cross(self.omega, Iw)
         # dLdot/domega = [w]x I - [I w]x
         self.dLdot_domega = so3.skew(self.omega) @ I - so3.skew(Iw)
         # accelerations with the object at rest outside the horizon

@@ -100,14 +100,14 @@ class AngMomentum:
         L = m.layout
         T, N = m.T, m.N
         k = 1.0 / m.force_scale
-        tau = np.einsum("tj,tja->ta", s.c, np.cross(s.r, s.Fb))
+        tau = np.einsum("tj,tja->ta", s.c, so3.cross(s.r, s.Fb))
         res = k * (tau - s.Ldot)
         tb = TripletBuilder()
         if jac:
             t, j = _grid(T, N)
             rows = 3 * t
             cj = k * s.c[t, j][:, None, None]
-            tb.add(rows, L.C(t, j), k * np.cross(s.r[t, j], s.Fb[t, j]))
+            tb.add(rows, L.C(t, j), k * so3.cross(s.r[t, j], s.Fb[t, j]))
             tb.add(rows, L.R(t, j), -cj * so3.skew(s.Fb[t, j]))
             rx = so3.skew(s.r[t, j])
             RT = np.swapaxes(s.Rm[t], 1, 2)

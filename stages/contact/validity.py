@@ -40,7 +40,7 @@ def check(model: FloatingModel, x: np.ndarray, final_pos: np.ndarray, final_quat
     applied = s.c[..., None] * s.f
     force_req, torque_req = required_wrench(model, s)
     ne_force = np.linalg.norm(applied.sum(axis=1) - force_req, axis=1)
-    ne_torque = np.linalg.norm(np.cross(s.Rr, applied).sum(axis=1) - torque_req, axis=1)
+    ne_torque = np.linalg.norm(so3.cross(s.Rr, applied).sum(axis=1) - torque_req, axis=1)
     axis = np.where(model.is_env[None, :, None], np.array([0.0, 0.0, 1.0]),
                     -np.einsum("tab,tjb->tja", s.Rm, s.n_b))
     fn = np.einsum("tja,tja->tj", s.f, axis)

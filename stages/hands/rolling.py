@@ -18,6 +18,7 @@ palm frame.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,25 +64,28 @@ def rates(f: Finger, shape, q: np.ndarray, u: np.ndarray, r: np.ndarray, R_o: np
     M = np.zeros((9, dof + 4))
     rhs = np.zeros(9)
     M[0:3, :dof] = J
-    rhs[0:3] = v_o + np.cross(w_o, c - p_o)
+    rhs[0:3] = v_o + so3.cross(w_o, c - p_o)
     M[3:6, dof:dof + 2] = R_tip @ E
     M[3:6, dof + 2:] = -R_o @ B
     M[6:9, :dof] = -so3.skew(n_t) @ W_tip
     M[6:9, dof:dof + 2] = R_tip @ E / rho
     M[6:9, dof + 2:] = R_o @ dn @ B
-    rhs[6:9] = -np.cross(w_o, n_o)
+    rhs[6:9] = -so3.cross(w_o, n_o)
     sol, *_ = np.linalg.lstsq(M, rhs, rcond=None)
     return (sol[:dof], E @ sol[dof:dof + 2], B @ sol[dof + 2:],
             float(np.linalg.norm(M @ sol - rhs)))
 
 
 def integrate(f: Finger, shape, q0: np.ndarray, u0: np.ndarray, r0: np.ndarray,
-              t: np.ndarray, p_o: np.ndarray, quat_o: np.ndarray, substeps: int = 4
-              ) -> Rolled:
+              t: np.ndarray, p_o: np.ndarray, quat_o: np.ndarray, substeps: int = 2,
+              stop: Callable[[np.ndarray, np.ndarray, float], bool] | None = None) -> Rolled:
     """Pure rolling from (q0, u0, r0) at t[0] along the object's path (positions p_o (T, 3)
     and orientations quat_o (T, 4), palm frame; between frames the object moves at constant
     linear and angular velocity), by RK4 with ``substeps`` steps per frame; after each step
-    u is put back on the fingertip sphere and r on the object's surface."""
+    u is put back on the fingertip sphere and r on the object's surface. With ``stop``,
+    called after every frame with (q before, q after, the frame's worst residual), the
+    integration ends at the first frame it returns True for (the frames so far are
+    returned, that one included)."""
     T = len(t)
     rho = float(np.linalg.norm(u0))
     q, u, r = (np.array(x, dtype=float) for x in (q0, u0, r0))
@@ -118,6 +122,8 @@ def integrate(f: Finger, shape, q0: np.ndarray, u0: np.ndarray, r0: np.ndarray,
         out_u.append(u.copy())
         out_r.append(r.copy())
         res.append(worst)
+        if stop is not None and stop(out_q[-2], q, worst):
+            break
     Q, U = np.array(out_q), np.array(out_u)
     st = finger_fk(f, Q)
     contact = st.tip + np.einsum("tab,tb->ta", st.R_tip, U)

@@ -28,6 +28,13 @@ FRONT_START = 0.3
 #: a keyframe pose whose contact is within this of the tip's axis starts a contact span as
 #: it is
 FRONT_ANGLE_START_DEG = 75.0
+#: a finger without redundancy for its tip centre (three joints or fewer) keeps its keyframe
+#: pose up to this angle, its contact then put onto the front (FRONT_START): any other pose
+#: reaching the same centre is another IK branch (a flipped elbow), which synthesis never
+#: checked between keyframes and which can carry a link through a neighbouring finger; a
+#: contact a few degrees behind the equator (synthesis holds the front softly) is the
+#: cheaper fault. A redundant finger turns its tip within its self-motion instead.
+FRONT_ANGLE_KEEP_DEG = 100.0
 #: a rolled start is used where the rolling equations hold to this (m/s), and its joints
 #: turn at most this fraction of their limit in a frame
 ROLL_RESIDUAL_MAX = 1e-4
@@ -93,7 +100,8 @@ def frontal_start(f: Finger, centre: np.ndarray, normal: np.ndarray, q_key: np.n
                   rng: np.random.Generator, starts: int = 32) -> np.ndarray:
     """A pose putting the fingertip centre on ``centre`` (palm frame) with the contact, on the
     side ``-normal`` of the tip, on the tip's front hemisphere: the keyframe pose q_key where
-    it already is (within FRONT_ANGLE_START_DEG of the tip's axis), else of the IK solutions
+    it already is (within FRONT_ANGLE_START_DEG of the tip's axis, FRONT_ANGLE_KEEP_DEG for a
+    finger of three joints or fewer), else of the IK solutions
     from random starts that reach, the one whose contact is nearest the tip's axis."""
     cand = np.vstack([q_key, f.q_min + (f.q_max - f.q_min) * rng.uniform(size=(starts, f.dof))])
     q, err = ik_batch(f, centre, cand)
@@ -102,7 +110,8 @@ def frontal_start(f: Finger, centre: np.ndarray, normal: np.ndarray, q_key: np.n
     cos = -np.einsum("ba,b->a", st.R_tip[:, :, 0].T, normal)
     angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
     reached = err <= REACH_TOL
-    if reached[0] and angle[0] <= FRONT_ANGLE_START_DEG or not reached.any():
+    keep = FRONT_ANGLE_START_DEG if f.dof > 3 else FRONT_ANGLE_KEEP_DEG
+    if reached[0] and angle[0] <= keep or not reached.any():
         return q[0]
     pick = np.flatnonzero(reached)
     return q[pick[np.argmin(angle[pick])]]
@@ -179,14 +188,18 @@ def roll_span(model: WholeHandModel, fs: FloatingState, j: int, f: Finger, span:
     qb = so3.from_matrix(Rb)
     p = (fs.p[span] - bp) @ Rb
     quat = so3.mul(so3.conj(qb)[None], fs.q[span])
-    rolled = rolling.integrate(f, model.floating.shape, q[span[0]], u[span[0]], r[span[0]],
-                               model.floating.dt * span, p, quat)
-    inside = np.all(rolled.q >= f.q_min - 1e-9) and np.all(rolled.q <= f.q_max + 1e-9)
     # near a singular pose the rolling rates blow up: a start that turns a joint faster than
     # its drive can is no start
-    fast = np.abs(np.diff(rolled.q, axis=0)).max(initial=0.0) > ROLL_STEP_MAX * min(
-        float(f.v_max.min()) * model.floating.dt, np.radians(JOINT_STEP_MAX_DEG))
-    if not inside or fast or rolled.residual.max() > ROLL_RESIDUAL_MAX:
+    step_max = ROLL_STEP_MAX * min(float(f.v_max.min()) * model.floating.dt,
+                                   np.radians(JOINT_STEP_MAX_DEG))
+
+    def fails(q_a: np.ndarray, q_b: np.ndarray, residual: float) -> bool:
+        return bool(np.any(q_b < f.q_min - 1e-9) or np.any(q_b > f.q_max + 1e-9)
+                    or np.abs(q_b - q_a).max() > step_max or residual > ROLL_RESIDUAL_MAX)
+
+    rolled = rolling.integrate(f, model.floating.shape, q[span[0]], u[span[0]], r[span[0]],
+                               model.floating.dt * span, p, quat, stop=fails)
+    if len(rolled.q) < len(span) or fails(rolled.q[-2], rolled.q[-1], rolled.residual[-1]):
         return False
     q[span], u[span], r[span] = rolled.q, rolled.u, rolled.r
     return True
