@@ -132,12 +132,40 @@ class GraspQualityParams:
 
 
 @dataclass
+class SimSceneParams:
+    timestep: float = spec(gt=0.0, le=0.01)
+    impratio: float = spec(ge=1.0)
+    noslip_iterations: int = spec(ge=0)
+    #: contact time constant (s) and damping ratio
+    solref: List[float] = spec([], length=2)
+    solimp: List[float] = spec([], length=5)
+    #: per joint: a drive's reflected inertia (kg m^2) and viscous friction (N m s/rad)
+    armature: float = spec(ge=0.0)
+    damping: float = spec(ge=0.0)
+
+
+@dataclass
+class TrackParams:
+    #: the joint error (rad) at which the PD alone gives the drive's full torque
+    full_torque_error: float = spec(gt=0.0)
+    damping_ratio: float = spec(ge=0.0)
+
+
+@dataclass
+class SimulateParams:
+    controller: str = spec("track", choices=("track",))
+    scene: SimSceneParams = spec()
+    track: TrackParams = spec()
+
+
+@dataclass
 class StageParams:
     motion: Optional[MotionParams] = None
     floating: Optional[FloatingParams] = None
     synthesis: Optional[SynthesisParams] = None
     whole_hand: Optional[WholeHandParams] = None
     grasp_quality: Optional[GraspQualityParams] = None
+    simulate: Optional[SimulateParams] = None
 
 
 @dataclass
@@ -163,6 +191,12 @@ class GraspQualityBudget:
 
 
 @dataclass
+class SimulateBudget:
+    #: the record (sim.npz, the figures, scene.mcap) keeps every record_every-th step
+    record_every: int = spec(ge=1)
+
+
+@dataclass
 class Limits:
     """Sizes refused before anything runs, so that a typo in a time step is one line rather
     than minutes of work ending in MemoryError."""
@@ -181,6 +215,7 @@ class ProfileParams:
     synthesis: Optional[SynthesisBudget] = None
     whole_hand: Optional[IterationBudget] = None
     grasp_quality: Optional[GraspQualityBudget] = None
+    simulate: Optional[SimulateBudget] = None
     limits: Limits = field(default_factory=Limits)
 
 

@@ -82,3 +82,22 @@ def test_mujoco_reproduces_fingertips_from_urdf_and_mjcf(tmp_path, name, seed):
                 body = data.body(f"{f.name}_link{f.joints - 1}")
                 p = body.xpos + body.xmat.reshape(3, 3) @ np.array([f.lengths[-1], 0, 0])
                 assert np.linalg.norm(p - want[k, j]) < 1e-6
+
+
+@pytest.mark.parametrize("name,seed", HANDS, ids=[h[0] for h in HANDS])
+def test_mjcf_and_urdf_joint_ranges_are_the_hands_in_radians(name, seed):
+    import mujoco
+    import pinocchio as pin
+
+    hand = make(name, seed)
+    lo = np.concatenate([f.joint_angles(f.q_min) for f in hand.fingers])
+    hi = np.concatenate([f.joint_angles(f.q_max) for f in hand.fingers])
+    want = np.c_[np.minimum(lo, hi), np.maximum(lo, hi)]
+    m = mujoco.MjModel.from_xml_string(to_mjcf(hand))
+    names = [f"{f.name}_j{i}" for f in hand.fingers for i in range(f.joints)]
+    got = np.array([m.jnt_range[m.joint(n).id] for n in names])
+    assert np.allclose(got, want, atol=1e-9)
+    model = pin.buildModelFromXML(to_urdf(hand))
+    idx = [model.joints[model.getJointId(n)].idx_q for n in names]
+    assert np.allclose(np.c_[model.lowerPositionLimit[idx], model.upperPositionLimit[idx]],
+                       want, atol=1e-9)

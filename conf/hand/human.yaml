@@ -18,8 +18,10 @@ builder: dh
 hand_length: 0.190
 hand_breadth: 0.090
 density: 1100.0
-link_radius: 0.008
-tip_radius: 0.008
+# digits 14 mm wide: the bases are 14.4 mm apart at HB = 90 mm (ring to small), so wider
+# digits would overlap side by side at rest
+link_radius: 0.007
+tip_radius: 0.007
 tau_max: 2.0
 v_max: 6.0
 a_max: 200.0

@@ -35,6 +35,11 @@ stages:
     needs: [whole_hand]
     reads: [task.name, object, stage.grasp_quality, profile.grasp_quality]
     summary: [epsilon_min, frames_without_force_closure, worst_margin, peak_torque_ratio]
+  simulate:
+    _target_: stages.simulate.run
+    needs: [whole_hand]
+    reads: [task, object, stage.simulate, profile.simulate]
+    summary: [success, position_error_max, orientation_error_max_deg, torque_ratio_max]
 validators:
   - stages.tasks.validate.check_task
   - stages.tasks.validate.check_inertia

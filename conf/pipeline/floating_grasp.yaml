@@ -11,5 +11,7 @@ stages:
     enabled: false
   whole_hand:
     enabled: false
+  simulate:
+    enabled: false
   grasp_quality:
     needs: [floating]

@@ -17,6 +17,9 @@ grasp_quality:
   # every exact_every-th analysed frame (and the last)
   stride: 1
   exact_every: 1
+simulate:
+  # the record keeps every record_every-th simulation step (1 ms)
+  record_every: 5
 # sizes refused before anything runs (a plan's frames; variables of one trajectory solve)
 limits:
   max_frames: 5000

@@ -160,3 +160,25 @@ grasp_quality:
   # grasp forces: exact (second-order cones) or pyramid (002's LP); largest normal force (N)
   cone: exact
   max_normal_force: 10.0
+simulate:
+  # the hand's drives in the MuJoCo scene: track (joint PD on the whole-hand plan, with the
+  # plan's joint torques, the drives' inertia and gravity fed forward)
+  controller: track
+  scene:
+    timestep: 0.001
+    # contact settings for manipulation: elliptic cones always; a high impedance ratio for
+    # stiff friction; noslip iterations so that a held object does not creep
+    impratio: 10.0
+    noslip_iterations: 20
+    # contact time constant (s) and damping ratio; impedance (MuJoCo's solimp)
+    solref: [0.005, 1.0]
+    solimp: [0.95, 0.99, 0.001, 0.5, 2.0]
+    # per joint: a small geared servo's reflected rotor inertia (kg m^2) and viscous
+    # friction (N m s/rad)
+    armature: 2.0e-3
+    damping: 1.0e-3
+  track:
+    # soft position gains: kp is the torque limit over this joint error (rad), so that the
+    # planned contact forces, fed forward, set the grip rather than position errors
+    full_torque_error: 2.0
+    damping_ratio: 1.0

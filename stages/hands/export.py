@@ -1,7 +1,8 @@
 """Hand models out: URDF (written as XML, validated by loading it in pinocchio and MuJoCo),
 MJCF through MuJoCo's MjSpec, and the pinocchio model built from the URDF.
 
-Link i of a finger is a capsule along its x axis from its joint to the next joint; the tip is
+Link i of a finger is a capsule along its x axis from its joint to the next joint (in the
+URDF a cylinder with a sphere at each end); the tip is
 a sphere of ``tip_radius`` centred at the end of the last link, with a frame / site
 ``<finger>_tip`` there; its usable surface is the front hemisphere (+x of the last link).
 Inertias come from capsules of the hand's density. A joint's speed limit is the URDF's
@@ -110,8 +111,14 @@ def to_urdf(hand: Hand) -> str:
             m, com, I = link_inertia(f.lengths[i], f.link_radius, hand.density)
             inertial(link, m, com, I)
             if f.lengths[i] > 0:
+                # a capsule, as the MJCF and the collision checks have it: URDF has no
+                # capsule, so a cylinder (first, as readers of one shape take it) and a
+                # sphere at each end
                 shape(link, com, [0, np.pi / 2, 0], "cylinder",
                       radius=f"{f.link_radius:.12g}", length=f"{f.lengths[i]:.12g}")
+                for end in (0.0, f.lengths[i]):
+                    shape(link, [end, 0, 0], [0, 0, 0], "sphere",
+                          radius=f"{f.link_radius:.12g}")
             parent = child
         tip = ET.SubElement(robot, "joint", name=f"{f.name}_tip_joint", type="fixed")
         ET.SubElement(tip, "parent", link=parent)
@@ -125,25 +132,28 @@ def to_urdf(hand: Hand) -> str:
     return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"
 
 
-def to_mjcf(hand: Hand) -> str:
-    """The hand as MJCF, built with MuJoCo's MjSpec (the palm fixed to the world)."""
+def add_hand(spec: Any, parent: Any, hand: Hand, pos: Any = (0.0, 0.0, 0.0),
+             quat: Any = (0.0, 0.0, 0.0, 1.0)) -> Any:
+    """The hand into an MjSpec under body ``parent``, its palm at (pos, quat (x, y, z, w)) in
+    the parent's frame; returns the palm body. Joint ranges are in radians: the spec's
+    compiler must say so (``spec.compiler.degree = False``)."""
     import mujoco
 
-    spec = mujoco.MjSpec()
-    spec.modelname = hand.name
-    palm = spec.worldbody.add_body(name="palm")
-    palm.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[hand.palm_radius, 0.002, 0],
-                  pos=[0, 0, -0.002], density=hand.density)
+    q = np.asarray(quat, dtype=float)
+    palm = parent.add_body(name="palm", pos=[float(v) for v in pos],
+                           quat=[q[3], q[0], q[1], q[2]])  # MuJoCo is w-first
+    palm.add_geom(name="palm", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                  size=[hand.palm_radius, 0.002, 0], pos=[0, 0, -0.002], density=hand.density)
     for f in hand.fingers:
-        parent = palm
+        body = palm
         for i in range(f.joints):
             if i == 0:
-                q = f.base_quat
-                body = parent.add_body(name=f"{f.name}_link{i}", pos=f.base_pos.tolist(),
-                                       quat=[q[3], q[0], q[1], q[2]])  # MuJoCo is w-first
+                b = f.base_quat
+                body = body.add_body(name=f"{f.name}_link{i}", pos=f.base_pos.tolist(),
+                                     quat=[b[3], b[0], b[1], b[2]])
             else:
-                body = parent.add_body(name=f"{f.name}_link{i}",
-                                       pos=[float(f.lengths[i - 1]), 0.0, 0.0])
+                body = body.add_body(name=f"{f.name}_link{i}",
+                                     pos=[float(f.lengths[i - 1]), 0.0, 0.0])
             lo, hi = _joint_limits(f, i)
             body.add_joint(name=f"{f.name}_j{i}", type=mujoco.mjtJoint.mjJNT_HINGE,
                            axis=f.axes[i].tolist(), range=[float(lo), float(hi)],
@@ -156,16 +166,27 @@ def to_mjcf(hand: Hand) -> str:
                                   data=[0.0, float(f.ratio[i] / f.ratio[lead])] + [0.0] * 10)
             L = float(f.lengths[i])
             if L > 0:
-                body.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, L, 0, 0],
-                              size=[f.link_radius, 0, 0], density=hand.density)
-            else:
-                body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[f.link_radius, 0, 0],
+                body.add_geom(name=f"{f.name}_link{i}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                              fromto=[0, 0, 0, L, 0, 0], size=[f.link_radius, 0, 0],
                               density=hand.density)
-            parent = body
+            else:
+                body.add_geom(name=f"{f.name}_link{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                              size=[f.link_radius, 0, 0], density=hand.density)
         L = float(f.lengths[-1])
-        parent.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[f.tip_radius, 0, 0],
-                        pos=[L, 0, 0], density=hand.density)
-        parent.add_site(name=f"{f.name}_tip", pos=[L, 0, 0])
+        body.add_geom(name=f"{f.name}_tip", type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                      size=[f.tip_radius, 0, 0], pos=[L, 0, 0], density=hand.density)
+        body.add_site(name=f"{f.name}_tip", pos=[L, 0, 0])
+    return palm
+
+
+def to_mjcf(hand: Hand) -> str:
+    """The hand as MJCF, built with MuJoCo's MjSpec (the palm fixed to the world)."""
+    import mujoco
+
+    spec = mujoco.MjSpec()
+    spec.modelname = hand.name
+    spec.compiler.degree = False  # joint ranges in radians
+    add_hand(spec, spec.worldbody, hand)
     spec.compile()
     return spec.to_xml()
 

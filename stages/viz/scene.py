@@ -164,6 +164,20 @@ def transform(t: float, parent: str, child: str, pos, q) -> dict:
             "translation": vec3(pos), "rotation": quat(q)}
 
 
+#: joint states as a plain JSON channel (names, positions, speeds, efforts; SI units), which
+#: Foxglove plots by field
+JOINTS_TOPIC = "/joint_states"
+JOINTS_SCHEMA_NAME = "handdesign.JointState"
+JOINTS_SCHEMA = {
+    "title": JOINTS_SCHEMA_NAME, "type": "object",
+    "properties": {"timestamp": {"type": "object"},
+                   "name": {"type": "array", "items": {"type": "string"}},
+                   "position": {"type": "array", "items": {"type": "number"}},
+                   "velocity": {"type": "array", "items": {"type": "number"}},
+                   "effort": {"type": "array", "items": {"type": "number"}}},
+}
+
+
 class SceneWriter:
     """Writes one SceneUpdate per call of :meth:`frame` (and, with :meth:`transforms`,
     FrameTransforms on ``/tf`` for entities placed in moving frames)."""
@@ -179,6 +193,7 @@ class SceneWriter:
         self._cid = self._w.register_channel(topic=TOPIC, message_encoding="json",
                                              schema_id=sid)
         self._tf = None
+        self._joints = None
         self.count = 0
 
     def transforms(self, t: float, transforms: Iterable[dict]) -> None:
@@ -191,6 +206,21 @@ class SceneWriter:
         self._w.add_message(channel_id=self._tf, log_time=ns, publish_time=ns,
                             data=json.dumps({"transforms": list(transforms)},
                                             separators=(",", ":")).encode(),
+                            sequence=self.count)
+
+    def joints(self, t: float, names: Sequence[str], position: Sequence[float],
+               velocity: Sequence[float], effort: Sequence[float]) -> None:
+        if self._joints is None:
+            sid = self._w.register_schema(name=JOINTS_SCHEMA_NAME, encoding="jsonschema",
+                                          data=json.dumps(JOINTS_SCHEMA).encode())
+            self._joints = self._w.register_channel(topic=JOINTS_TOPIC,
+                                                    message_encoding="json", schema_id=sid)
+        ns = int(round(t * 1e9))
+        msg = {"timestamp": stamp(t), "name": list(names),
+               "position": [float(v) for v in position],
+               "velocity": [float(v) for v in velocity], "effort": [float(v) for v in effort]}
+        self._w.add_message(channel_id=self._joints, log_time=ns, publish_time=ns,
+                            data=json.dumps(msg, separators=(",", ":")).encode(),
                             sequence=self.count)
 
     def frame(self, t: float, entities: Iterable[dict]) -> None:

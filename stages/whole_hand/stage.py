@@ -28,7 +28,7 @@ from stages.whole_hand import plots
 from stages.whole_hand.checks import (contact_modes, joint_rates, rolling_check,
                                       subframe_penetration, verdict)
 from stages.whole_hand.problem import WholeHandModel, WholeHandState
-from stages.whole_hand.scene import write_scene
+from stages.viz.hand_scene import write_scene
 from stages.whole_hand.solve import (fixed_bodies, hand_checks, initial_q, plan_vector, solve,
                                      tip_axes)
 

@@ -1,6 +1,8 @@
 """The hand and the object over time as a Foxglove scene: each link is a box and each
 fingertip a sphere, placed in its link's frame; the link frames move by FrameTransforms on
-``/tf``. The object, its contact points and the contact forces are in the world frame."""
+``/tf``. The object, its contact points and the contact forces are in the world frame. With
+``joints`` (names, speeds (T, nq), torques (T, nq)) the joint states go on ``/joint_states``
+too."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -16,7 +18,7 @@ from stages.viz import scene as fx
 def write_scene(path: Path, hand: Any, q: np.ndarray, t: np.ndarray, shape: Any,
                 object_pos: np.ndarray, object_quat: np.ndarray, contacts: np.ndarray,
                 forces: np.ndarray, c: np.ndarray, base_p: np.ndarray, base_q: np.ndarray,
-                force_length: float) -> int:
+                force_length: float, joints: tuple | None = None) -> int:
     """``force_length``: metres of arrow per newton."""
     verts, faces = fx.surface_mesh(shape, 16)
     chains = [finger_fk(f, q[:, s]) for f, s in zip(hand.fingers, hand.q_slices())]
@@ -49,5 +51,7 @@ def write_scene(path: Path, hand: Any, q: np.ndarray, t: np.ndarray, shape: Any,
                     arrows.append(a)
             ents.append(fx.entity("contacts", tk, spheres=spheres, arrows=arrows))
             w.transforms(tk, tfs)
+            if joints is not None:
+                w.joints(tk, joints[0], q[k], joints[1][k], joints[2][k])
             w.frame(tk, ents)
         return w.count

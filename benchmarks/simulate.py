@@ -1,0 +1,63 @@
+"""Every catalogue task's whole-hand plan run in MuJoCo (the ``simulate`` stage), per
+controller: success, the object's errors against the plan, drops, torque saturation, the
+cause of each failure, and the simulation's real-time factor.
+
+    .venv/bin/python benchmarks/simulate.py [tasks=a,b] [profile=ci] [controllers=track]
+                                            [overrides ...]
+
+Runs the DAG in a temporary outputs directory (the stages before ``simulate`` are shared by
+the controllers through the cache) and prints one table per controller.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from _args import run_quiet, tasks_profile_overrides  # noqa: E402
+
+
+def main(argv: list[str]) -> None:
+    controllers = ["track"]
+    rest = []
+    for a in argv:
+        if a.startswith("controllers="):
+            controllers = [c for c in a[12:].strip("[]").split(",") if c]
+        else:
+            rest.append(a)
+    tasks, profile, extra = tasks_profile_overrides(rest)
+    out = Path(tempfile.mkdtemp(prefix="bench-simulate-"))
+    for ctl in controllers:
+        print(f"controller={ctl}, profile={profile}")
+        print(f"{'task':<27} {'ok':>3} {'pos max':>8} {'final':>6} {'rot max':>8} {'final':>6} "
+              f"{'drop':>5} {'sat':>5} {'rtf':>5}  cause")
+        n = 0
+        for t in tasks:
+            cfg, res = run_quiet([f"task={t}", f"profile={profile}", f"paths.outputs={out}",
+                                  "progress=false", f"stage.simulate.controller={ctl}",
+                                  *extra])
+            rec = res.records.get("simulate")
+            if rec is None or rec.state == "skipped" or not rec.path:
+                why = next((f"{k}: {r.reason}" for k, r in res.records.items()
+                            if r.state == "failed"), "not run")
+                print(f"{t:<27} {'-':>3}  {why}")
+                continue
+            m = json.loads((Path(rec.path) / "metrics.json").read_text())
+            n += bool(m["success"])
+            print(f"{t:<27} {'yes' if m['success'] else 'no':>3} "
+                  f"{1e3 * m['position_error_max']:6.1f}mm {1e3 * m['position_error_final']:6.1f} "
+                  f"{m['orientation_error_max_deg']:7.1f}° "
+                  f"{m['orientation_error_final_deg']:6.1f} {str(m['dropped'])[0]:>5} "
+                  f"{m['torque_saturated_fraction']:5.2f} {m['real_time_factor']:5.1f}  "
+                  f"{m['cause']}")
+        print(f"{n} of {len(tasks)} tasks succeed in simulation under {ctl}\n")
+
+
+if __name__ == "__main__":
+    t0 = time.perf_counter()
+    main(sys.argv[1:])
+    print(f"total {time.perf_counter() - t0:.1f} s")

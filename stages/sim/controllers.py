@@ -1,0 +1,75 @@
+"""Controllers of the simulated hand: each maps (time, scene) to a torque per hand coordinate.
+
+``Track``: joint-space PD on the whole-hand plan's q(t), with feedforward of the plan's joint
+torques (J^T f of its contact forces), of the drives' inertia times the planned acceleration,
+and of gravity and velocity-dependent forces (MuJoCo's bias forces). The plan is linear in
+time between its frames; its speed and acceleration are those of the frames' finite
+differences.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+
+class Plan:
+    """A trajectory sampled at frames t (T,), linear in between: values (T, n)."""
+
+    def __init__(self, t: np.ndarray, x: np.ndarray):
+        self.t = np.asarray(t, dtype=float)
+        self.x = np.asarray(x, dtype=float)
+        dt = np.diff(self.t)
+        self.v = np.diff(self.x, axis=0) / dt[:, None]  # per interval
+        # acceleration per frame (central differences of the interval speeds)
+        a = np.zeros_like(self.x)
+        if len(dt) > 1:
+            a[1:-1] = np.diff(self.v, axis=0) / (0.5 * (dt[1:] + dt[:-1]))[:, None]
+        self.a = a
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Value, speed and acceleration at time t (held beyond the ends)."""
+        if t <= self.t[0]:
+            return self.x[0], np.zeros(self.x.shape[1]), np.zeros(self.x.shape[1])
+        if t >= self.t[-1]:
+            return self.x[-1], np.zeros(self.x.shape[1]), np.zeros(self.x.shape[1])
+        k = int(np.searchsorted(self.t, t, side="right")) - 1
+        s = (t - self.t[k]) / (self.t[k + 1] - self.t[k])
+        x = (1.0 - s) * self.x[k] + s * self.x[k + 1]
+        a = (1.0 - s) * self.a[k] + s * self.a[k + 1]
+        return x, self.v[k], a
+
+
+@dataclass
+class Track:
+    """tau = kp (q_ref - q) + kd (qd_ref - qd) + tau_plan + M_drive qdd_ref + bias."""
+
+    q: Plan
+    tau: Plan
+    kp: np.ndarray  # (nq,) N m / rad
+    kd: np.ndarray  # (nq,) N m s / rad
+    inertia: np.ndarray  # (nq,) kg m^2: each coordinate's diagonal of the mass matrix
+
+    name = "track"
+
+    @classmethod
+    def from_plan(cls, scene: Any, t: np.ndarray, q: np.ndarray, tau: np.ndarray,
+                  params: Mapping[str, Any]) -> "Track":
+        """Gains from ``params``: kp is the torque limit over ``full_torque_error`` (rad), kd
+        critically damps (``damping_ratio``) each coordinate's diagonal inertia at q[0]."""
+        tau_max = scene.hand.tau_max
+        kp = tau_max / float(params["full_torque_error"])
+        M = scene.coordinate_inertia(q[0])
+        kd = 2.0 * float(params["damping_ratio"]) * np.sqrt(kp * M)
+        return cls(Plan(t, q), Plan(t, tau), kp, kd, M)
+
+    def __call__(self, t: float, scene: Any) -> np.ndarray:
+        q_ref, qd_ref, qdd_ref = self.q.at(t)
+        tau_ff = self.tau.at(t)[0]
+        q, qd = scene.hand_q()
+        return (self.kp * (q_ref - q) + self.kd * (qd_ref - qd) + tau_ff
+                + self.inertia * qdd_ref + scene.hand_bias())
+
+
+CONTROLLERS = ("track",)

@@ -1,0 +1,131 @@
+"""The closed loop: a controller drives the hand's actuators at every simulation step (the
+torques clipped to the drives' limits); the state is recorded every ``record_every`` steps.
+Then the outcome against the plan: the object's position and orientation error (max over the
+run and at its end), whether it was dropped, how often the drives saturated, and success as
+DESIGN 11 defines it."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from stages.geometry import so3
+from stages.sim.scene import Scene
+
+#: success (DESIGN 11): the final error within these, the largest within the next, no drop
+FINAL_POS_TOL, FINAL_ROT_TOL_DEG = 5e-3, 5.0
+MAX_POS_TOL, MAX_ROT_TOL_DEG = 15e-3, 15.0
+#: dropped: no finger touches the object for longer than this, or it is this far below plan
+DROP_TIME, DROP_DEPTH = 0.1, 20e-3
+#: a drive counts as saturated at this fraction of its torque limit
+SATURATION = 0.999
+
+
+@dataclass
+class Record:
+    t: list = field(default_factory=list)
+    q: list = field(default_factory=list)
+    qd: list = field(default_factory=list)
+    tau: list = field(default_factory=list)
+    object_pos: list = field(default_factory=list)
+    object_quat: list = field(default_factory=list)
+    finger_force: list = field(default_factory=list)
+    hand_penetration: list = field(default_factory=list)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: np.asarray(v, dtype=float) for k, v in self.__dict__.items()}
+
+
+def simulate(scene: Scene, controller: Callable[[float, Scene], np.ndarray], duration: float,
+             record_every: int = 5) -> dict[str, np.ndarray]:
+    """Run the loop from the scene's current state for ``duration`` seconds."""
+    import mujoco
+
+    m, d = scene.model, scene.data
+    tau_max = scene.hand.tau_max
+    steps = int(round(duration / m.opt.timestep))
+    rec = Record()
+    mujoco.mj_forward(m, d)
+    for k in range(steps + 1):
+        tau = np.clip(controller(float(d.time), scene), -tau_max, tau_max)
+        if k % record_every == 0 or k == steps:
+            q, qd = scene.hand_q()
+            p, quat = scene.object_pose()
+            rec.t.append(float(d.time))
+            rec.q.append(q)
+            rec.qd.append(qd)
+            rec.tau.append(tau)
+            rec.object_pos.append(p)
+            rec.object_quat.append(quat)
+            rec.finger_force.append(scene.finger_forces())
+            rec.hand_penetration.append(max((c[2] for c in scene.hand_contacts()),
+                                            default=0.0))
+        if k == steps:
+            break
+        d.ctrl[scene.actuators] = tau
+        mujoco.mj_step(m, d)
+    return rec.arrays()
+
+
+def outcome(sim: dict[str, np.ndarray], plan_t: np.ndarray, plan_pos: np.ndarray,
+            plan_quat: np.ndarray, tau_max: np.ndarray, hand_active: np.ndarray | None = None,
+            contact_force_min: float = 1e-3) -> dict[str, Any]:
+    """The run against the plan (object positions (T, 3) and orientations (T, 4) at plan_t,
+    linear and slerped in between). ``hand_active`` (T,): the frames where the plan has a
+    finger on the object; only there does a run without finger contact count towards a
+    drop (the object may rest on the table otherwise)."""
+    t = sim["t"]
+    k = np.clip(np.searchsorted(plan_t, t, side="right") - 1, 0, len(plan_t) - 2)
+    s = np.clip((t - plan_t[k]) / (plan_t[k + 1] - plan_t[k]), 0.0, 1.0)
+    ref_p = (1 - s)[:, None] * plan_pos[k] + s[:, None] * plan_pos[k + 1]
+    ref_q = so3.slerp(plan_quat[k], plan_quat[k + 1], s)
+    pos_err = np.linalg.norm(sim["object_pos"] - ref_p, axis=1)
+    rel = so3.mul(sim["object_quat"], so3.conj(ref_q))
+    rot_err = np.degrees(np.linalg.norm(so3.log(rel), axis=1))
+    touching = np.linalg.norm(sim["finger_force"], axis=2).max(axis=1) > contact_force_min
+    if hand_active is not None:
+        touching |= ~np.asarray(hand_active, bool)[np.clip(
+            np.searchsorted(plan_t, t, side="right") - 1, 0, len(plan_t) - 1)]
+    # the longest run of records with no finger on the object
+    gap, longest = 0.0, 0.0
+    dt = np.diff(t, prepend=t[0])
+    for on, h in zip(touching, dt):
+        gap = 0.0 if on else gap + h
+        longest = max(longest, gap)
+    below = float(np.max(ref_p[:, 2] - sim["object_pos"][:, 2], initial=0.0))
+    dropped = bool(longest > DROP_TIME or below > DROP_DEPTH)
+    sat = np.abs(sim["tau"]) >= SATURATION * tau_max[None]
+    out = {
+        "position_error_max": float(pos_err.max()),
+        "position_error_final": float(pos_err[-1]),
+        "orientation_error_max_deg": float(rot_err.max()),
+        "orientation_error_final_deg": float(rot_err[-1]),
+        "dropped": dropped,
+        "no_contact_longest": float(longest),
+        "below_plan_max": below,
+        "torque_saturated_fraction": float(sat.any(axis=1).mean()),
+        "torque_ratio_max": float((np.abs(sim["tau"]) / tau_max[None]).max()),
+        "hand_penetration_max": float(sim["hand_penetration"].max(initial=0.0)),
+    }
+    ok = (out["position_error_final"] <= FINAL_POS_TOL
+          and out["orientation_error_final_deg"] <= FINAL_ROT_TOL_DEG
+          and out["position_error_max"] <= MAX_POS_TOL
+          and out["orientation_error_max_deg"] <= MAX_ROT_TOL_DEG and not dropped)
+    out["success"] = bool(ok)
+    out["cause"] = "" if ok else cause(out)
+    return out
+
+
+def cause(out: dict[str, Any]) -> str:
+    """The likeliest reason a run failed, from its figures."""
+    if out["dropped"]:
+        return (f"dropped (no finger on the object for {out['no_contact_longest']:.2f} s, "
+                f"{out['below_plan_max'] * 1e3:.1f} mm below the plan)")
+    if out["torque_saturated_fraction"] > 0.05:
+        return (f"torque saturation ({out['torque_saturated_fraction'] * 100:.0f} % of the "
+                f"run)")
+    if out["hand_penetration_max"] > 1e-3:
+        return f"finger collision ({out['hand_penetration_max'] * 1e3:.1f} mm)"
+    return (f"slip: object off the plan by {out['position_error_max'] * 1e3:.1f} mm and "
+            f"{out['orientation_error_max_deg']:.1f} deg")

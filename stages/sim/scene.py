@@ -1,0 +1,287 @@
+"""The MuJoCo scene of a task: the hand (stages.hands.export.add_hand: capsule links, sphere
+tips, the joints' ranges and couplings) with a torque actuator per coordinate, the object as a
+free body with the task's mass, inertia and shape, the table if the task has one, gravity and
+friction as the task says; built with MjSpec.
+
+Contact settings for manipulation (``stage.simulate.scene``): elliptic friction cones (the
+planner's cones are exact circles), noslip iterations (MuJoCo's soft contacts otherwise creep
+under a steady tangential load), a contact impedance ratio for stiff friction, and the solver
+reference (time constant, damping ratio) and impedance stated there. Each hand joint has the
+armature and damping stated there too: a drive's reflected rotor inertia and friction, which
+also keep the light links of a designed finger stable at the simulation's time step.
+
+Contacts the geometry makes at every pose are excluded: a finger's parent and child links
+(MuJoCo's own rule), the palm and the links that start on it, and two links of one finger
+joined through links shorter than their diameter.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from stages.geometry import so3
+from stages.hands.export import add_hand
+from stages.hands.morphology import Hand
+
+#: the object's body and geom names, and the table's
+OBJECT, TABLE = "object", "table"
+#: tables are this thick (the top at the task's height)
+TABLE_THICKNESS = 0.02
+
+
+@dataclass(frozen=True)
+class SceneSettings:
+    timestep: float = 1e-3  # s
+    impratio: float = 10.0
+    noslip_iterations: int = 20
+    solref: tuple[float, float] = (0.005, 1.0)  # time constant (s), damping ratio
+    solimp: tuple[float, ...] = (0.95, 0.99, 0.001, 0.5, 2.0)
+    armature: float = 1e-5  # kg m^2 per joint
+    damping: float = 1e-3  # N m s / rad per joint
+
+    @classmethod
+    def from_config(cls, cfg: Mapping[str, Any]) -> "SceneSettings":
+        return cls(timestep=float(cfg["timestep"]), impratio=float(cfg["impratio"]),
+                   noslip_iterations=int(cfg["noslip_iterations"]),
+                   solref=tuple(float(v) for v in cfg["solref"]),
+                   solimp=tuple(float(v) for v in cfg["solimp"]),
+                   armature=float(cfg["armature"]), damping=float(cfg["damping"]))
+
+
+def _w_first(q: np.ndarray) -> list[float]:
+    q = np.asarray(q, dtype=float)
+    return [float(q[3]), float(q[0]), float(q[1]), float(q[2])]
+
+
+def _object_geom(spec: Any, body: Any, shape: Any) -> Any:
+    import mujoco
+
+    G = mujoco.mjtGeom
+    kind = shape.kind
+    if kind == "sphere":
+        return body.add_geom(name=OBJECT, type=G.mjGEOM_SPHERE, size=[shape.radius, 0, 0])
+    if kind == "box":
+        return body.add_geom(name=OBJECT, type=G.mjGEOM_BOX,
+                             size=[float(v) for v in shape.half_extents])
+    if kind == "cylinder":
+        return body.add_geom(name=OBJECT, type=G.mjGEOM_CYLINDER,
+                             size=[shape.radius, shape.half_height, 0])
+    if kind == "capsule":
+        return body.add_geom(name=OBJECT, type=G.mjGEOM_CAPSULE,
+                             size=[shape.radius, shape.half_height, 0])
+    if kind == "ellipsoid":
+        return body.add_geom(name=OBJECT, type=G.mjGEOM_ELLIPSOID,
+                             size=[float(v) for v in shape.semi_axes])
+    # the egg and user meshes: a convex mesh (MuJoCo collides a mesh by its convex hull)
+    from stages.viz.scene import surface_mesh
+
+    verts, faces = surface_mesh(shape, 24)
+    spec.add_mesh(name=OBJECT, uservert=np.asarray(verts, float).ravel().tolist(),
+                  userface=np.asarray(faces, np.int32).ravel().tolist())
+    return body.add_geom(name=OBJECT, type=G.mjGEOM_MESH, meshname=OBJECT)
+
+
+def _excluded_pairs(hand: Hand) -> list[tuple[str, str]]:
+    from stages.hands.collision import starts_on_palm
+
+    pairs = []
+    for f in hand.fingers:
+        for a in range(f.joints):
+            if starts_on_palm(f, a):  # the palm is welded to the world: MuJoCo keeps those
+                pairs.append(("palm", f"{f.name}_link{a}"))
+            for b in range(a + 2, f.joints):
+                if float(np.sum(f.lengths[a + 1:b])) < 2.0 * f.link_radius:
+                    pairs.append((f"{f.name}_link{a}", f"{f.name}_link{b}"))
+    return pairs
+
+
+def build_scene(hand: Hand, base_p: np.ndarray, base_q: np.ndarray, shape: Any, mass: float,
+                inertia: np.ndarray, mu: float, gravity: np.ndarray,
+                table: Mapping[str, Any] | None, object_pos: np.ndarray,
+                object_quat: np.ndarray, settings: SceneSettings, name: str = "scene") -> Any:
+    """The scene as an MjSpec (uncompiled), the object at (object_pos, object_quat)."""
+    import mujoco
+
+    spec = mujoco.MjSpec()
+    spec.modelname = name
+    spec.compiler.degree = False  # joint ranges in radians
+    opt = spec.option
+    opt.timestep = settings.timestep
+    opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    opt.impratio = settings.impratio
+    opt.noslip_iterations = settings.noslip_iterations
+    opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    opt.gravity = [float(v) for v in gravity]
+    # the fingertips and the object: point contacts with Coulomb friction, as planned
+    spec.default.geom.condim = 3
+    spec.default.geom.friction = [float(mu), 0.0, 0.0]
+    spec.default.geom.solref = list(settings.solref)
+    spec.default.geom.solimp = list(settings.solimp)
+    spec.default.joint.armature = settings.armature
+    spec.default.joint.damping = [settings.damping, 0.0, 0.0]  # linear viscous only
+    spec.worldbody.add_light(pos=[0, 0, 1.0], dir=[0, 0, -1.0])
+    add_hand(spec, spec.worldbody, hand, base_p, base_q)
+    for a, b in _excluded_pairs(hand):
+        spec.add_exclude(bodyname1=a, bodyname2=b)
+    for f in hand.fingers:
+        for d in range(f.dof):
+            joints = np.flatnonzero(f.source == d)
+            lead = int(joints[0])
+            # the coordinate's torque tau_d moves the leader joint (angle ratio * q_d): its
+            # joint torque is tau_d / ratio; the equality carries the followers
+            spec.add_actuator(name=f"{f.name}_q{d}", target=f"{f.name}_j{lead}",
+                              trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                              gear=[1.0 / float(f.ratio[lead]), 0, 0, 0, 0, 0],
+                              ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                              ctrlrange=[-float(f.tau_max[d]), float(f.tau_max[d])])
+    body = spec.worldbody.add_body(name=OBJECT, pos=[float(v) for v in object_pos],
+                                   quat=_w_first(object_quat))
+    body.add_freejoint(name=OBJECT)
+    geom = _object_geom(spec, body, shape)
+    geom.rgba = [0.8, 0.6, 0.3, 1.0]
+    geom.density = 0.0  # the body's inertial is the task's, not the geometry's
+    I = np.asarray(inertia, dtype=float)
+    body.explicitinertial = True
+    body.mass = float(mass)
+    body.ipos = [0.0, 0.0, 0.0]
+    body.fullinertia = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+    if table is not None:
+        h = float(table["height"])
+        spec.worldbody.add_geom(name=TABLE, type=mujoco.mjtGeom.mjGEOM_BOX,
+                                size=[0.5, 0.5, TABLE_THICKNESS / 2],
+                                pos=[0.0, 0.0, h - TABLE_THICKNESS / 2],
+                                friction=[float(table["mu"]), 0.0, 0.0],
+                                rgba=[0.6, 0.6, 0.6, 1.0])
+    return spec
+
+
+@dataclass
+class Scene:
+    """A compiled scene and where its parts are: per hand coordinate its joints' qpos and qvel
+    addresses and ratios, the actuators, the object's qpos/qvel addresses and body, the geoms
+    of each finger."""
+
+    model: Any
+    data: Any
+    hand: Hand
+    joint_qpos: list[np.ndarray]  # per coordinate: qpos addresses of its joints
+    joint_dof: list[np.ndarray]  # per coordinate: dof addresses of its joints
+    joint_ratio: list[np.ndarray]
+    actuators: np.ndarray  # (nq,) actuator id per coordinate
+    object_body: int
+    object_qpos: int
+    object_dof: int
+    finger_geoms: list[np.ndarray]  # per finger
+    object_geom: int
+    table_geom: int | None
+
+    @classmethod
+    def compile(cls, spec: Any, hand: Hand) -> "Scene":
+        import mujoco
+
+        model = spec.compile()
+        data = mujoco.MjData(model)
+        qpos, dofs, ratios, acts = [], [], [], []
+        finger_geoms = []
+        for f in hand.fingers:
+            for d in range(f.dof):
+                js = np.flatnonzero(f.source == d)
+                ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"{f.name}_j{i}")
+                       for i in js]
+                qpos.append(np.array([model.jnt_qposadr[i] for i in ids]))
+                dofs.append(np.array([model.jnt_dofadr[i] for i in ids]))
+                ratios.append(np.asarray(f.ratio[js], dtype=float))
+                acts.append(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR,
+                                              f"{f.name}_q{d}"))
+            bodies = {mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"{f.name}_link{i}")
+                      for i in range(f.joints)}
+            finger_geoms.append(np.flatnonzero(np.isin(model.geom_bodyid, list(bodies))))
+        ob = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, OBJECT)
+        oj = model.body_jntadr[ob]
+        table = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, TABLE)
+        return cls(model, data, hand, qpos, dofs, ratios, np.asarray(acts), ob,
+                   int(model.jnt_qposadr[oj]), int(model.jnt_dofadr[oj]), finger_geoms,
+                   mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, OBJECT),
+                   table if table >= 0 else None)
+
+    def set_hand(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
+        """Joint positions (and speeds) from the hand's coordinates (nq,)."""
+        for k, (adr, r) in enumerate(zip(self.joint_qpos, self.joint_ratio)):
+            self.data.qpos[adr] = r * q[k]
+        if qd is not None:
+            for k, (adr, r) in enumerate(zip(self.joint_dof, self.joint_ratio)):
+                self.data.qvel[adr] = r * qd[k]
+
+    def hand_q(self) -> tuple[np.ndarray, np.ndarray]:
+        """The hand's coordinates and their rates, read at each coordinate's first joint."""
+        q = np.array([self.data.qpos[a[0]] / r[0]
+                      for a, r in zip(self.joint_qpos, self.joint_ratio)])
+        qd = np.array([self.data.qvel[a[0]] / r[0]
+                       for a, r in zip(self.joint_dof, self.joint_ratio)])
+        return q, qd
+
+    def hand_bias(self) -> np.ndarray:
+        """Gravity and velocity-dependent forces on each coordinate (nq,): what a
+        compensating drive adds (the joints' generalised forces through the coupling)."""
+        return np.array([float(self.data.qfrc_bias[a] @ r)
+                         for a, r in zip(self.joint_dof, self.joint_ratio)])
+
+    def coordinate_inertia(self, q: np.ndarray) -> np.ndarray:
+        """Each coordinate's diagonal of the joint-space mass matrix at q (nq,), through its
+        coupling (armature included); the object and the rest of the state untouched."""
+        import mujoco
+
+        keep = self.data.qpos.copy()
+        self.set_hand(q)
+        mujoco.mj_forward(self.model, self.data)
+        M = np.zeros((self.model.nv, self.model.nv))
+        mujoco.mj_fullM(self.model, self.data, M)
+        self.data.qpos[:] = keep
+        mujoco.mj_forward(self.model, self.data)
+        return np.array([float(r @ M[np.ix_(a, a)] @ r)
+                         for a, r in zip(self.joint_dof, self.joint_ratio)])
+
+    def set_object(self, pos: np.ndarray, quat: np.ndarray) -> None:
+        a = self.object_qpos
+        self.data.qpos[a:a + 3] = pos
+        self.data.qpos[a + 3:a + 7] = _w_first(quat)
+
+    def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        a = self.object_qpos
+        w = self.data.qpos[a + 3:a + 7]
+        return self.data.qpos[a:a + 3].copy(), so3.normalize(np.array([w[1], w[2], w[3], w[0]]))
+
+    def hand_contacts(self) -> list[tuple[int, int, float]]:
+        """MuJoCo contacts between two hand geoms: (geom 1, geom 2, penetration m)."""
+        hand = set(np.concatenate(self.finger_geoms).tolist())
+        palm = self.model.geom("palm").id
+        hand.add(palm)
+        out = []
+        for c in self.data.contact[:self.data.ncon]:
+            if c.geom1 in hand and c.geom2 in hand:
+                out.append((int(c.geom1), int(c.geom2), float(-c.dist)))
+        return out
+
+    def finger_forces(self) -> np.ndarray:
+        """(n_fingers, 3) world force each finger applies on the object, summed over its
+        contacts."""
+        import mujoco
+
+        out = np.zeros((len(self.finger_geoms), 3))
+        owner = np.full(self.model.ngeom, -1)
+        for i, g in enumerate(self.finger_geoms):
+            owner[g] = i
+        f6 = np.zeros(6)
+        for k, c in enumerate(self.data.contact[:self.data.ncon]):
+            if self.object_geom not in (c.geom1, c.geom2):
+                continue
+            other = c.geom2 if c.geom1 == self.object_geom else c.geom1
+            if owner[other] < 0:
+                continue
+            mujoco.mj_contactForce(self.model, self.data, k, f6)
+            frame = np.asarray(c.frame).reshape(3, 3)  # rows: normal, tangents (world)
+            f = frame.T @ f6[:3]  # on geom2 from geom1, world
+            out[owner[other]] += f if c.geom2 == self.object_geom else -f
+        return out

@@ -1,0 +1,42 @@
+"""Figures of the simulated run: the object's planned and simulated pose, per axis."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from stages.geometry import so3
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def tracking(out: Path, t_plan: np.ndarray, p_plan: np.ndarray, q_plan: np.ndarray,
+             t_sim: np.ndarray, p_sim: np.ndarray, q_sim: np.ndarray, title: str) -> None:
+    """Position (from the planned start, mm) and orientation (the rotation vector from the
+    planned start, deg) per axis: plan dashed, simulation solid."""
+    plt = _plt()
+    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    r_plan = np.degrees(so3.log(so3.mul(q_plan, so3.conj(q_plan[:1]))))
+    r_sim = np.degrees(so3.log(so3.mul(q_sim, so3.conj(q_plan[:1]))))
+    for a, name in enumerate("xyz"):
+        line, = ax[0].plot(t_sim, 1e3 * (p_sim[:, a] - p_plan[0, a]), label=f"{name} simulated")
+        ax[0].plot(t_plan, 1e3 * (p_plan[:, a] - p_plan[0, a]), ls="--", color=line.get_color(),
+                   label=f"{name} planned")
+        ax[1].plot(t_sim, r_sim[:, a], color=line.get_color(), label=f"{name} simulated")
+        ax[1].plot(t_plan, r_plan[:, a], ls="--", color=line.get_color(), label=f"{name} planned")
+    ax[0].set_ylabel("object displacement (mm)")
+    ax[1].set_ylabel("rotation from the start (deg)")
+    ax[1].set_xlabel("t (s)")
+    ax[0].legend(fontsize=6, ncol=3)
+    ax[1].legend(fontsize=6, ncol=3)
+    fig.suptitle(f"{title}: object pose, planned (dashed) and simulated")
+    fig.tight_layout()
+    fig.savefig(out, dpi=90)
+    plt.close(fig)

@@ -1,0 +1,107 @@
+"""Stage ``simulate``: the whole-hand plan executed in MuJoCo, as a check by physics the plan
+was not optimised against (DESIGN 11).
+
+The scene (stages.sim.scene) holds the hand from the whole-hand entry, the object as a free
+body and the table; the hand starts at the plan's first joint positions and the object at
+its first pose, at rest. The controller (``stage.simulate.controller``) drives the hand's
+actuators over the plan's duration; the run is then judged against the planned object path:
+success is a final error within 5 mm and 5 deg, a largest error within 15 mm and 15 deg, and
+no drop. A run that misses fails the stage with its cause (dropped, torque saturation, finger
+collision, slip).
+"""
+from __future__ import annotations
+
+import json
+import time
+from typing import Any
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from pipeline.errors import StageFailed
+from stages.geometry import so3
+from stages.hands.kinematics import finger_fk
+from stages.hands.morphology import Hand
+from stages.sim.controllers import Track
+from stages.sim.loop import outcome, simulate
+from stages.sim.scene import Scene, SceneSettings, build_scene
+from stages.simulate import plots
+from stages.tasks.model import ObjectModel, gravity_vector
+from stages.viz.hand_scene import write_scene
+
+
+def coordinate_names(hand: Hand) -> list[str]:
+    return [f"{f.name}_q{d}" for f in hand.fingers for d in range(f.dof)]
+
+
+def run(ctx: Any) -> dict[str, Any]:
+    import mujoco
+
+    t0 = time.perf_counter()
+    task = OmegaConf.to_container(ctx.cfg.task, resolve=True)
+    obj_cfg = OmegaConf.to_container(ctx.cfg.object, resolve=True)
+    params = OmegaConf.to_container(ctx.cfg.stage.simulate, resolve=True)
+    budget = OmegaConf.to_container(ctx.cfg.profile.simulate, resolve=True)
+    entry = ctx.inputs["whole_hand"]
+    plan = entry.arrays()
+    meta = entry.meta
+    hand = Hand.from_dict(json.loads(entry.file("morphology.json").read_text()))
+    obj = ObjectModel.from_config(obj_cfg)
+    base_p, base_q = np.asarray(meta["base_pos"], float), np.asarray(meta["base_quat"], float)
+    spec = build_scene(hand, base_p, base_q, obj.shape, obj.mass, obj.inertia,
+                       float(task["mu"]), gravity_vector(task), task.get("table"),
+                       plan["object_pos"][0], plan["object_quat"][0],
+                       SceneSettings.from_config(params["scene"]), name=str(task["name"]))
+    scene = Scene.compile(spec, hand)
+    # at rest (every coordinate at 0, within its range) no two parts of the hand touch
+    scene.set_hand(np.clip(np.zeros(hand.nq), hand.q_min, hand.q_max))
+    mujoco.mj_forward(scene.model, scene.data)
+    rest_contacts = len(scene.hand_contacts())
+    scene.set_hand(plan["q"][0])
+    mujoco.mj_forward(scene.model, scene.data)
+    ctx.path("scene.xml").write_text(spec.to_xml())
+    t_plan = plan["t"]
+    ctl = Track.from_plan(scene, t_plan, plan["q"], plan["joint_torque"], params["track"])
+    sim = simulate(scene, ctl, float(t_plan[-1] - t_plan[0]), int(budget["record_every"]))
+    sim["t"] = sim["t"] + float(t_plan[0])
+    hand_active = ((plan["contact_c"] > 0.5) & ~plan["contact_is_environment"][None]).any(1)
+    res = outcome(sim, t_plan, plan["object_pos"], plan["object_quat"], hand.tau_max,
+                  hand_active)
+    ctx.save_arrays(t=sim["t"], q=sim["q"], qd=sim["qd"], joint_torque=sim["tau"],
+                    object_pos=sim["object_pos"], object_quat=sim["object_quat"],
+                    finger_force=sim["finger_force"],
+                    hand_penetration=sim["hand_penetration"])
+    ctx.meta.update(controller=params["controller"], hand=hand.name,
+                    coordinates=coordinate_names(hand), timestep=scene.model.opt.timestep,
+                    kp=ctl.kp.tolist(), kd=ctl.kd.tolist())
+    title = f"{task['name']} ({hand.name} hand, {params['controller']})"
+    plots.tracking(ctx.path("tracking.png"), t_plan, plan["object_pos"], plan["object_quat"],
+                   sim["t"], sim["object_pos"], sim["object_quat"], title)
+    # the replay at the plan's frame rate: the hand's simulated joints and contact forces
+    every = max(1, int(round(float(np.median(np.diff(t_plan))) / (sim["t"][1] - sim["t"][0]))))
+    k = np.arange(0, len(sim["t"]), every)
+    tips = np.stack(_tip_points(hand, base_p, base_q, sim["q"][k]), axis=1)
+    fmax = float(np.abs(sim["finger_force"]).max(initial=0.0))
+    write_scene(ctx.path("scene.mcap"), hand, sim["q"][k], sim["t"][k], obj.shape,
+                sim["object_pos"][k], sim["object_quat"][k], tips, sim["finger_force"][k],
+                np.ones(tips.shape[:2]), base_p, base_q,
+                0.5 * obj.shape.bounding_radius() / max(fmax, 1e-9),
+                joints=(coordinate_names(hand), sim["qd"][k], sim["tau"][k]))
+    metrics: dict[str, Any] = {"controller": params["controller"], **res,
+                               "rest_hand_contacts": rest_contacts,
+                               "simulated_seconds": float(sim["t"][-1] - sim["t"][0]),
+                               "seconds": time.perf_counter() - t0}
+    metrics["real_time_factor"] = metrics["simulated_seconds"] / max(metrics["seconds"], 1e-9)
+    if not res["success"]:
+        metrics["status"] = "failed"
+        raise StageFailed(f"simulated run falls short: {res['cause']}", metrics)
+    metrics["status"] = "ok"
+    return metrics
+
+
+def _tip_points(hand: Hand, base_p: np.ndarray, base_q: np.ndarray, q: np.ndarray
+                ) -> list[np.ndarray]:
+    """Each finger's tip centre (world, (K, 3)) at the joint coordinates q (K, nq)."""
+    R = so3.to_matrix(base_q)
+    return [base_p + finger_fk(f, q[:, s]).tip @ R.T
+            for f, s in zip(hand.fingers, hand.q_slices())]

@@ -1,0 +1,237 @@
+"""The MuJoCo scene and the closed loop (stages.sim): a held object does not creep, every
+catalogue task's scene compiles with its object, table and gravity, hands are collision-free
+at rest, actuators and joint ranges are the hand's, and the track controller follows a
+plan."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+from stages.geometry import so3
+from stages.geometry.shapes import Sphere
+from stages.hands.analysis import ik_batch, joint_torques
+from stages.hands.kinematics import finger_fk
+from stages.hands.morphology import Finger, Hand
+from stages.sim.controllers import Plan, Track
+from stages.sim.loop import outcome, simulate
+from stages.sim.scene import Scene, SceneSettings, build_scene
+
+mujoco = pytest.importorskip("mujoco")
+
+RADIUS, CENTRE, MASS = 0.03, np.array([0.0, 0.0, 0.10]), 0.1
+SETTINGS = SceneSettings(armature=2e-3)
+
+
+def three_finger_hand() -> Hand:
+    """Three planar fingers on a circle of the palm, 120 degrees apart, pointing up."""
+    fingers = []
+    for i in range(3):
+        a = 2 * np.pi * i / 3
+        radial = np.array([np.cos(a), np.sin(a), 0.0])
+        x = np.array([0.0, 0.0, 1.0])
+        z = radial
+        R = np.stack([x, np.cross(z, x), z], axis=1)
+        fingers.append(Finger(f"f{i}", base_pos=0.045 * radial, base_quat=so3.from_matrix(R),
+                              axes=[[0.0, 1.0, 0.0]] * 3, lengths=[0.05, 0.04, 0.03],
+                              q_min=-2.5, q_max=2.5, tau_max=1.0, link_radius=0.006,
+                              tip_radius=0.01))
+    return Hand("three", fingers)
+
+
+def grasp(hand: Hand, squeeze: float = 1.5) -> tuple[np.ndarray, np.ndarray]:
+    """Joint coordinates touching the sphere at its equator, and the joint torques of
+    inward forces ``squeeze`` (N) each plus a third of the weight upwards."""
+    qs, forces = [], []
+    for f in hand.fingers:
+        radial = f.base_pos / np.linalg.norm(f.base_pos)
+        centre = CENTRE + (RADIUS + f.tip_radius) * radial
+        q, err = ik_batch(f, centre, np.array([[0.3, 0.3, 0.3], [-0.3, -0.3, -0.3]]))
+        k = int(np.argmin(err))
+        assert err[k] < 1e-6
+        qs.append(q[k])
+        forces.append(-squeeze * radial + np.array([0.0, 0.0, MASS * 9.81 / 3]))
+    q = np.concatenate(qs)
+    return q, joint_torques(hand, q[None], np.array(forces)[None])[0]
+
+
+def held_scene(noslip: int = SETTINGS.noslip_iterations) -> tuple[Scene, np.ndarray, np.ndarray]:
+    hand = three_finger_hand()
+    q, tau = grasp(hand)
+    s = SceneSettings(armature=SETTINGS.armature, noslip_iterations=noslip)
+    spec = build_scene(hand, np.zeros(3), so3.identity(), Sphere(RADIUS), MASS,
+                       0.4 * MASS * RADIUS**2 * np.eye(3), 0.8, np.array([0, 0, -9.81]),
+                       None, CENTRE, so3.identity(), s)
+    scene = Scene.compile(spec, hand)
+    scene.set_hand(q)
+    mujoco.mj_forward(scene.model, scene.data)
+    return scene, q, tau
+
+
+def hold(scene: Scene, q: np.ndarray, tau: np.ndarray, seconds: float) -> dict:
+    t = np.array([0.0, seconds])
+    ctl = Track(Plan(t, np.stack([q, q])), Plan(t, np.stack([tau, tau])),
+                kp=scene.hand.tau_max / 2.0, kd=np.full(len(q), 0.05),
+                inertia=scene.coordinate_inertia(q))
+    return simulate(scene, ctl, seconds, record_every=10)
+
+
+def test_an_object_held_by_three_fingers_under_gravity_creeps_less_than_a_millimetre():
+    scene, q, tau = held_scene()
+    sim = hold(scene, q, tau, 2.2)
+    p = sim["object_pos"]
+    settled = int(np.searchsorted(sim["t"], 0.2))
+    creep = np.linalg.norm(p[-1] - p[settled])
+    assert creep < 1e-3, creep
+    assert np.linalg.norm(p - CENTRE, axis=1).max() < 2e-3  # held where it was put
+    # every finger presses: about the squeeze inwards, the weight shared upwards
+    f = sim["finger_force"][-1]
+    assert np.all(np.linalg.norm(f, axis=1) > 1.0)
+    assert abs(f[:, 2].sum() - MASS * 9.81) < 0.05 * MASS * 9.81
+
+
+def test_the_held_object_drops_without_the_squeeze():
+    scene, q, _ = held_scene()
+    sim = hold(scene, q, np.zeros_like(q), 0.5)
+    assert CENTRE[2] - sim["object_pos"][-1, 2] > 0.05  # it falls through the fingers
+
+
+def test_scene_carries_the_hands_actuators_ranges_and_the_objects_inertia():
+    scene, q, _ = held_scene()
+    m = scene.model
+    hand = scene.hand
+    assert m.nu == hand.nq
+    assert np.allclose(m.actuator_ctrlrange[scene.actuators], np.c_[-hand.tau_max, hand.tau_max])
+    lo = np.concatenate([f.q_min for f in hand.fingers])
+    hi = np.concatenate([f.q_max for f in hand.fingers])
+    j = np.concatenate(scene.joint_qpos)
+    assert np.allclose(m.jnt_range[[m.jnt_qposadr.tolist().index(a) for a in j]], np.c_[lo, hi])
+    b = scene.object_body
+    assert m.body_mass[b] == pytest.approx(MASS)
+    assert np.allclose(m.body_inertia[b], 0.4 * MASS * RADIUS**2)
+    assert m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and m.opt.noslip_iterations > 0
+    # joint coordinates and speeds read back as set
+    scene.set_hand(q, 0.1 * np.ones_like(q))
+    q2, qd2 = scene.hand_q()
+    assert np.allclose(q2, q) and np.allclose(qd2, 0.1)
+
+
+def test_coupled_joints_read_and_drive_as_one_coordinate():
+    from stages.hands.reference import load
+
+    from pipeline.app import compose_config
+
+    cfg = compose_config(["hand=dlr2"])
+    hand = load(OmegaConf.to_container(cfg.hand, resolve=True))
+    spec = build_scene(hand, np.zeros(3), so3.identity(), Sphere(0.05), 0.1,
+                       1e-4 * np.eye(3), 0.8, np.zeros(3), None, np.array([0, 0, 0.5]),
+                       so3.identity(), SETTINGS)
+    scene = Scene.compile(spec, hand)
+    q = 0.5 * (hand.q_min + hand.q_max)
+    scene.set_hand(q)
+    mujoco.mj_forward(scene.model, scene.data)
+    assert np.allclose(scene.hand_q()[0], q)
+    # a coupled coordinate's follower sits where the coupling says
+    f = hand.fingers[0]
+    js = np.flatnonzero(f.source == 2)
+    assert len(js) == 2
+    assert np.allclose(scene.data.qpos[scene.joint_qpos[2]], f.ratio[js] * q[2])
+
+
+@pytest.mark.parametrize("hand_name", ["dlr2", "human", "karlsruhe"])
+def test_reference_hands_are_collision_free_at_rest(hand_name):
+    from stages.hands.reference import load
+
+    from pipeline.app import compose_config
+
+    cfg = compose_config([f"hand={hand_name}"])
+    hand = load(OmegaConf.to_container(cfg.hand, resolve=True))
+    spec = build_scene(hand, np.zeros(3), so3.identity(), Sphere(0.02), 0.1,
+                       1e-5 * np.eye(3), 0.8, np.zeros(3), None, np.array([0, 0, 1.0]),
+                       so3.identity(), SETTINGS)
+    scene = Scene.compile(spec, hand)
+    scene.set_hand(np.clip(np.zeros(hand.nq), hand.q_min, hand.q_max))
+    mujoco.mj_forward(scene.model, scene.data)
+    assert scene.hand_contacts() == []
+
+
+def test_every_catalogue_scene_compiles_with_its_object_table_and_gravity():
+    from pipeline.app import compose_config
+    from pipeline.regress import catalogue
+    from stages.tasks.model import ObjectModel, gravity_vector, start_quat
+
+    hand = three_finger_hand()
+    for task in catalogue():
+        cfg = compose_config([f"task={task}"])
+        t = OmegaConf.to_container(cfg.task, resolve=True)
+        obj = ObjectModel.from_config(OmegaConf.to_container(cfg.object, resolve=True))
+        spec = build_scene(hand, np.zeros(3), so3.identity(), obj.shape, obj.mass,
+                           obj.inertia, float(t["mu"]), gravity_vector(t), t.get("table"),
+                           np.asarray(t["start"]["pos"], float), start_quat(t["start"]),
+                           SETTINGS, name=task)
+        scene = Scene.compile(spec, hand)
+        m = scene.model
+        assert m.body_mass[scene.object_body] == pytest.approx(obj.mass), task
+        assert np.allclose(np.sort(m.body_inertia[scene.object_body]),
+                           np.sort(np.linalg.eigvalsh(obj.inertia)), rtol=1e-6), task
+        assert np.allclose(m.opt.gravity, gravity_vector(t)), task
+        assert (scene.table_geom is not None) == (t.get("table") is not None), task
+        assert scene.object_pose()[0] == pytest.approx(np.asarray(t["start"]["pos"])), task
+        # the written scene loads on its own
+        assert mujoco.MjModel.from_xml_string(spec.to_xml()).nu == hand.nq, task
+
+
+def test_outcome_judges_a_run_against_the_plan():
+    t = np.linspace(0.0, 1.0, 11)
+    p = np.c_[0.01 * t, np.zeros((11, 2))]
+    quat = so3.exp(np.c_[np.zeros((11, 2)), 0.5 * t])
+    ts = np.linspace(0.0, 1.0, 101)
+    sim = {"t": ts, "object_pos": np.c_[0.01 * ts, np.zeros((101, 2))],
+           "object_quat": so3.exp(np.c_[np.zeros((101, 2)), 0.5 * ts]),
+           "finger_force": np.ones((101, 2, 3)), "tau": np.zeros((101, 3)),
+           "hand_penetration": np.zeros(101)}
+    ok = outcome(sim, t, p, quat, np.ones(3))
+    assert ok["success"] and ok["position_error_max"] < 1e-12
+    off = dict(sim, object_pos=sim["object_pos"] + [0.0, 0.0, -0.006])
+    res = outcome(off, t, p, quat, np.ones(3))
+    assert not res["success"] and res["position_error_final"] == pytest.approx(0.006)
+    assert res["cause"].startswith("slip")
+    lost = dict(sim, finger_force=np.where(ts[:, None, None] > 0.5, 0.0, 1.0)
+                * np.ones((101, 2, 3)))
+    assert outcome(lost, t, p, quat, np.ones(3))["dropped"]
+    # without a finger in the plan there, no contact is no drop (the object on a table)
+    assert not outcome(lost, t, p, quat, np.ones(3), hand_active=t <= 0.5)["dropped"]
+    sat = dict(sim, tau=np.ones((101, 3)))
+    assert outcome(sat, t, p, quat, np.ones(3))["torque_saturated_fraction"] == 1.0
+
+
+def test_plan_is_linear_between_frames_with_finite_difference_rates():
+    t = np.array([0.0, 0.1, 0.3])
+    x = np.array([[0.0, 1.0], [0.2, 1.0], [0.2, 0.0]])
+    plan = Plan(t, x)
+    x1, v1, _ = plan.at(0.05)
+    assert np.allclose(x1, [0.1, 1.0]) and np.allclose(v1, [2.0, 0.0])
+    x2, v2, a2 = plan.at(0.2)
+    assert np.allclose(x2, [0.2, 0.5]) and np.allclose(v2, [0.0, -5.0])
+    # the acceleration at the inner frame is the change of speed over the mean step
+    assert np.allclose(plan.a[1], (np.array([0.0, -5.0]) - np.array([2.0, 0.0])) / 0.15)
+    assert np.allclose(plan.at(-1.0)[0], x[0]) and np.allclose(plan.at(9.0)[0], x[-1])
+    assert np.allclose(plan.at(9.0)[1], 0.0)
+
+
+def test_track_is_pd_plus_the_planned_torque_inertia_and_bias():
+    scene, q, tau = held_scene()
+    t = np.array([0.0, 0.1, 0.2])
+    Q = np.stack([q, q + 0.01, q + 0.03])
+    ctl = Track(Plan(t, Q), Plan(t, np.stack([tau] * 3)), kp=np.full(len(q), 3.0),
+                kd=np.full(len(q), 0.2), inertia=np.full(len(q), 0.5))
+    scene.set_hand(q, np.full(len(q), 0.05))
+    mujoco.mj_forward(scene.model, scene.data)
+    got = ctl(0.1, scene)
+    q_ref, qd_ref, qdd_ref = ctl.q.at(0.1)
+    want = (3.0 * (q_ref - q) + 0.2 * (qd_ref - 0.05) + tau + 0.5 * qdd_ref
+            + scene.hand_bias())
+    assert np.allclose(got, want)
+    assert np.allclose(q_ref, q + 0.01) and np.allclose(qdd_ref, (0.2 - 0.1) / 0.1)
+    # the bias is MuJoCo's gravity and velocity forces on the joints, per coordinate
+    assert np.allclose(scene.hand_bias(), scene.data.qfrc_bias[np.concatenate(scene.joint_dof)])
