@@ -24,12 +24,6 @@ def arrays(entry: Path) -> dict:
         return {k: z[k] for k in z.files}
 
 
-def quat_angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The angle of the rotation between unit quaternions (x, y, z, w), row by row."""
-    d = np.abs(np.einsum("ta,ta->t", a, b))
-    return np.degrees(2.0 * np.arccos(np.clip(d, -1.0, 1.0)))
-
-
 @pytest.mark.parametrize("task,hand", [("ball_rotate", "designed"), ("egg_rotate", "karlsruhe")])
 def test_simulated_run_follows_the_plan_and_says_so_in_its_artifacts(catalogue_outputs, task,
                                                                       hand):
@@ -43,23 +37,24 @@ def test_simulated_run_follows_the_plan_and_says_so_in_its_artifacts(catalogue_o
     metrics = json.loads((entry / "metrics.json").read_text())
     assert metrics["success"] and metrics["controller"] == "track"
     assert metrics["rest_hand_contacts"] == 0
-    # the object's error against the plan, recomputed: positions linear, the orientation
-    # compared with the plan's nearest earlier frame and the next, the smaller taken as
-    # the slerp lies between them
+    # the object's error against the plan, recomputed: positions linear in time, the
+    # orientation by scipy's slerp between the plan's frames
+    from scipy.spatial.transform import Rotation, Slerp
+
     t = sim["t"]
     ref = np.stack([np.interp(t, plan["t"], plan["object_pos"][:, a]) for a in range(3)], 1)
     err = np.linalg.norm(sim["object_pos"] - ref, axis=1)
     assert err.max() == pytest.approx(metrics["position_error_max"], rel=1e-6, abs=1e-9)
     assert err[-1] <= 5e-3 and err.max() <= 15e-3
     assert np.isclose(t[-1], plan["t"][-1])
-    k = np.clip(np.searchsorted(plan["t"], t, side="right") - 1, 0, len(plan["t"]) - 1)
-    rot = np.minimum(quat_angle_deg(sim["object_quat"], plan["object_quat"][k]),
-                     quat_angle_deg(sim["object_quat"],
-                                    plan["object_quat"][np.minimum(k + 1, len(k) - 1)]))
-    assert rot.max() <= metrics["orientation_error_max_deg"] + 1e-6
-    assert quat_angle_deg(sim["object_quat"][-1:], plan["object_quat"][-1:])[0] <= 5.0
-    # the fingers hold the object throughout, within the drives' torques
-    assert np.linalg.norm(sim["finger_force"], axis=2).max(axis=1).min() > 0.0
+    ref_rot = Slerp(plan["t"], Rotation.from_quat(plan["object_quat"]))(t)
+    rot = np.degrees((Rotation.from_quat(sim["object_quat"]) * ref_rot.inv()).magnitude())
+    assert rot.max() == pytest.approx(metrics["orientation_error_max_deg"], rel=1e-4, abs=1e-6)
+    assert rot[-1] <= 5.0 and rot.max() <= 15.0
+    # a finger holds the object at every record once the contacts have closed (the plan's
+    # fingertips start a fraction of a millimetre off the surface), within the drives' torques
+    held = np.linalg.norm(sim["finger_force"], axis=2).max(axis=1) > 0.0
+    assert held[t >= t[0] + 0.05].all()
     meta = json.loads((entry / "meta.json").read_text())
     assert sim["q"].shape[1] == len(meta["coordinates"])
     assert metrics["torque_ratio_max"] <= 1.0
