@@ -154,6 +154,8 @@ class TrackParams:
 @dataclass
 class SimulateParams:
     controller: str = spec("track", choices=("track",))
+    #: seconds the object is held in place while the grasp closes, before the plan runs
+    settle: float = spec(ge=0.0)
     scene: SimSceneParams = spec()
     track: TrackParams = spec()
 

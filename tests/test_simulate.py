@@ -235,3 +235,17 @@ def test_track_is_pd_plus_the_planned_torque_inertia_and_bias():
     assert np.allclose(q_ref, q + 0.01) and np.allclose(qdd_ref, (0.2 - 0.1) / 0.1)
     # the bias is MuJoCo's gravity and velocity forces on the joints, per coordinate
     assert np.allclose(scene.hand_bias(), scene.data.qfrc_bias[np.concatenate(scene.joint_dof)])
+
+
+def test_the_object_is_held_while_the_grasp_settles_then_released():
+    scene, q, _ = held_scene()
+    zero = np.zeros_like(q)
+    t = np.array([0.0, 1.0])
+    ctl = Track(Plan(t, np.stack([q, q])), Plan(t, np.stack([zero, zero])), kp=zero, kd=zero,
+                inertia=zero)
+    sim = simulate(scene, ctl, 0.3, record_every=10, settle=0.5)
+    assert sim["t"][0] == 0.0 and sim["t"][-1] == pytest.approx(0.3)
+    # half a second of gravity without a squeeze has not moved it: it was held
+    assert np.linalg.norm(sim["object_pos"][0] - CENTRE) < 1e-4
+    # released, it falls through the limp fingers
+    assert CENTRE[2] - sim["object_pos"][-1, 2] > 0.02

@@ -164,6 +164,9 @@ simulate:
   # the hand's drives in the MuJoCo scene: track (joint PD on the whole-hand plan, with the
   # plan's joint torques, the drives' inertia and gravity fed forward)
   controller: track
+  # the object held where the plan starts it while the fingers close on it (s): the plan's
+  # fingertips may start a fraction of a millimetre off the surface
+  settle: 0.3
   scene:
     timestep: 0.001
     # contact settings for manipulation: elliptic cones always; a high impedance ratio for

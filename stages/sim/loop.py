@@ -38,21 +38,31 @@ class Record:
 
 
 def simulate(scene: Scene, controller: Callable[[float, Scene], np.ndarray], duration: float,
-             record_every: int = 5) -> dict[str, np.ndarray]:
-    """Run the loop from the scene's current state for ``duration`` seconds."""
+             record_every: int = 5, settle: float = 0.0) -> dict[str, np.ndarray]:
+    """Run the loop from the scene's current state for ``duration`` seconds. For ``settle``
+    seconds before, the object is held where it is (the scene's weld) while the controller
+    closes the grasp at the plan's start (time 0); then it is released and the plan runs.
+    Recorded times count from the release."""
     import mujoco
 
     m, d = scene.model, scene.data
     tau_max = scene.hand.tau_max
+    scene.hold_object(True)
+    mujoco.mj_forward(m, d)
+    for _ in range(int(round(settle / m.opt.timestep))):
+        d.ctrl[scene.actuators] = np.clip(controller(0.0, scene), -tau_max, tau_max)
+        mujoco.mj_step(m, d)
+    scene.hold_object(False)
+    t_release = float(d.time)
     steps = int(round(duration / m.opt.timestep))
     rec = Record()
     mujoco.mj_forward(m, d)
     for k in range(steps + 1):
-        tau = np.clip(controller(float(d.time), scene), -tau_max, tau_max)
+        tau = np.clip(controller(float(d.time) - t_release, scene), -tau_max, tau_max)
         if k % record_every == 0 or k == steps:
             q, qd = scene.hand_q()
             p, quat = scene.object_pose()
-            rec.t.append(float(d.time))
+            rec.t.append(float(d.time) - t_release)
             rec.q.append(q)
             rec.qd.append(qd)
             rec.tau.append(tau)

@@ -10,6 +10,9 @@ reference (time constant, damping ratio) and impedance stated there. Each hand j
 armature and damping stated there too: a drive's reflected rotor inertia and friction, which
 also keep the light links of a designed finger stable at the simulation's time step.
 
+The object starts welded where the plan starts it (equality ``hold``); the loop releases it
+once the fingers have closed on it.
+
 Contacts the geometry makes at every pose are excluded: a finger's parent and child links
 (MuJoCo's own rule), the palm and the links that start on it, and two links of one finger
 joined through links shorter than their diameter.
@@ -25,8 +28,9 @@ from stages.geometry import so3
 from stages.hands.export import add_hand
 from stages.hands.morphology import Hand
 
-#: the object's body and geom names, and the table's
-OBJECT, TABLE = "object", "table"
+#: the object's body and geom names, the table's, and the weld that holds the object in place
+#: until the grasp has closed
+OBJECT, TABLE, HOLD = "object", "table", "hold"
 #: tables are this thick (the top at the task's height)
 TABLE_THICKNESS = 0.02
 
@@ -147,6 +151,11 @@ def build_scene(hand: Hand, base_p: np.ndarray, base_q: np.ndarray, shape: Any, 
     body.mass = float(mass)
     body.ipos = [0.0, 0.0, 0.0]
     body.fullinertia = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+    # the object held where it starts while the fingers close on it (released by the loop)
+    # (anchor at the object's origin; a zero relative pose means "as placed"; torque scale 1)
+    spec.add_equality(name=HOLD, type=mujoco.mjtEq.mjEQ_WELD, name1=OBJECT,
+                      objtype=mujoco.mjtObj.mjOBJ_BODY, data=[0.0] * 10 + [1.0, 0.0],
+                      solref=list(settings.solref))
     if table is not None:
         h = float(table["height"])
         spec.worldbody.add_geom(name=TABLE, type=mujoco.mjtGeom.mjGEOM_BOX,
@@ -201,10 +210,15 @@ class Scene:
         ob = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, OBJECT)
         oj = model.body_jntadr[ob]
         table = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, TABLE)
+        data.eq_active[model.equality(HOLD).id] = 0  # free unless a loop holds it
         return cls(model, data, hand, qpos, dofs, ratios, np.asarray(acts), ob,
                    int(model.jnt_qposadr[oj]), int(model.jnt_dofadr[oj]), finger_geoms,
                    mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, OBJECT),
                    table if table >= 0 else None)
+
+    def hold_object(self, on: bool) -> None:
+        """Weld the object where it started (on) or let it move (off)."""
+        self.data.eq_active[self.model.equality(HOLD).id] = int(on)
 
     def set_hand(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
         """Joint positions (and speeds) from the hand's coordinates (nq,)."""

@@ -62,7 +62,8 @@ def run(ctx: Any) -> dict[str, Any]:
     ctx.path("scene.xml").write_text(spec.to_xml())
     t_plan = plan["t"]
     ctl = Track.from_plan(scene, t_plan, plan["q"], plan["joint_torque"], params["track"])
-    sim = simulate(scene, ctl, float(t_plan[-1] - t_plan[0]), int(budget["record_every"]))
+    sim = simulate(scene, ctl, float(t_plan[-1] - t_plan[0]), int(budget["record_every"]),
+                   settle=float(params["settle"]))
     sim["t"] = sim["t"] + float(t_plan[0])
     hand_active = ((plan["contact_c"] > 0.5) & ~plan["contact_is_environment"][None]).any(1)
     res = outcome(sim, t_plan, plan["object_pos"], plan["object_quat"], hand.tau_max,
