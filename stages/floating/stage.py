@@ -10,7 +10,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from omegaconf import OmegaConf
 
 from pipeline.errors import StageFailed
 from stages.contact.build import build_model
@@ -21,14 +20,12 @@ from stages.contact.validity import check, exact_force_bound, exact_torque_bound
 from stages.floating import plots
 from stages.floating.scene import write_scene
 from stages.floating.solve import initial_guess, solve
+from stages.params import stage_nodes
 from stages.tasks.model import ObjectModel
 
 
 def run(ctx: Any) -> dict[str, Any]:
-    task = OmegaConf.to_container(ctx.cfg.task, resolve=True)
-    obj_cfg = OmegaConf.to_container(ctx.cfg.object, resolve=True)
-    params = OmegaConf.to_container(ctx.cfg.stage.floating, resolve=True)
-    budget = OmegaConf.to_container(ctx.cfg.profile.floating, resolve=True)
+    task, obj_cfg, params, budget = stage_nodes(ctx, "floating")
     goals = ctx.inputs["motion"].arrays()
     obj = ObjectModel.from_config(obj_cfg)
     model = build_model(task, obj, goals, params)

@@ -16,12 +16,12 @@ import time
 from typing import Any
 
 import numpy as np
-from omegaconf import OmegaConf
 
 from pipeline.errors import StageFailed
 from stages.geometry import so3
 from stages.hands.kinematics import finger_fk
 from stages.hands.morphology import Hand
+from stages.params import stage_nodes
 from stages.sim.controllers import Track
 from stages.sim.loop import outcome, simulate
 from stages.sim.scene import Scene, SceneSettings, build_scene
@@ -38,10 +38,7 @@ def run(ctx: Any) -> dict[str, Any]:
     import mujoco
 
     t0 = time.perf_counter()
-    task = OmegaConf.to_container(ctx.cfg.task, resolve=True)
-    obj_cfg = OmegaConf.to_container(ctx.cfg.object, resolve=True)
-    params = OmegaConf.to_container(ctx.cfg.stage.simulate, resolve=True)
-    budget = OmegaConf.to_container(ctx.cfg.profile.simulate, resolve=True)
+    task, obj_cfg, params, budget = stage_nodes(ctx, "simulate")
     entry = ctx.inputs["whole_hand"]
     plan = entry.arrays()
     meta = entry.meta

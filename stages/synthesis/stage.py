@@ -13,12 +13,12 @@ import sys
 from typing import Any
 
 import numpy as np
-from omegaconf import OmegaConf
 
 from pipeline.errors import StageFailed
 from stages.geometry import so3
 from stages.hands.export import write as write_hand
 from stages.hands.kinematics import hand_fk
+from stages.params import stage_nodes
 from stages.synthesis.plots import keyframe_figure
 from stages.synthesis.scene import write_scene
 from stages.synthesis.solve import (contact_points, design_loop, keyframe_q, max_penetration,
@@ -54,10 +54,7 @@ def _mapper():
 
 
 def run(ctx: Any) -> dict[str, Any]:
-    task = OmegaConf.to_container(ctx.cfg.task, resolve=True)
-    obj_cfg = OmegaConf.to_container(ctx.cfg.object, resolve=True)
-    params = OmegaConf.to_container(ctx.cfg.stage.synthesis, resolve=True)
-    budget = OmegaConf.to_container(ctx.cfg.profile.synthesis, resolve=True)
+    task, obj_cfg, params, budget = stage_nodes(ctx, "synthesis")
     entry = ctx.inputs["floating"]
     plan = entry.arrays()
     meta = entry.meta

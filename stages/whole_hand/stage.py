@@ -23,6 +23,7 @@ from stages.contact.postprocess import postprocess
 from stages.contact.validity import check, force_bound, torque_bound
 from stages.geometry import so3
 from stages.hands.morphology import Hand
+from stages.params import stage_nodes
 from stages.tasks.model import ObjectModel
 from stages.whole_hand import plots
 from stages.whole_hand.checks import (contact_modes, joint_rates, rolling_check,
@@ -61,11 +62,8 @@ def finish(model: WholeHandModel, fm: Any, x_solved: np.ndarray, goals: dict) ->
 
 def run(ctx: Any) -> dict[str, Any]:
     t0 = time.perf_counter()
-    task = OmegaConf.to_container(ctx.cfg.task, resolve=True)
-    obj_cfg = OmegaConf.to_container(ctx.cfg.object, resolve=True)
+    task, obj_cfg, params, budget = stage_nodes(ctx, "whole_hand")
     fparams = OmegaConf.to_container(ctx.cfg.stage.floating, resolve=True)
-    params = OmegaConf.to_container(ctx.cfg.stage.whole_hand, resolve=True)
-    budget = OmegaConf.to_container(ctx.cfg.profile.whole_hand, resolve=True)
     provider = ctx.inputs[str(ctx.cfg.hand.stage)]
     goals = ctx.inputs["motion"].arrays()
     plan = ctx.inputs["floating"].arrays()
