@@ -5,7 +5,7 @@ one line naming the key, not a failed stage or a nonsense result."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Dict, List, Optional, Tuple
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -219,14 +219,6 @@ class ProfileParams:
     grasp_quality: Optional[GraspQualityBudget] = None
     simulate: Optional[SimulateBudget] = None
     limits: Limits = field(default_factory=Limits)
-
-
-def stage_nodes(ctx: Any, name: str) -> tuple[dict, dict, dict, dict]:
-    """What a stage reads of its config, resolved to plain containers: the task, the object,
-    ``stage.<name>`` and ``profile.<name>``."""
-    cfg = ctx.cfg
-    return tuple(OmegaConf.to_container(node, resolve=True)  # type: ignore[return-value]
-                 for node in (cfg.task, cfg.object, cfg.stage[name], cfg.profile[name]))
 
 
 def limits(cfg: DictConfig) -> Limits:

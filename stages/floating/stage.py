@@ -20,7 +20,7 @@ from stages.contact.validity import check, exact_force_bound, exact_torque_bound
 from stages.floating import plots
 from stages.floating.scene import write_scene
 from stages.floating.solve import initial_guess, solve
-from stages.params import stage_nodes
+from stages.nodes import stage_nodes
 from stages.tasks.model import ObjectModel
 
 

@@ -21,7 +21,7 @@ from pipeline.errors import StageFailed
 from stages.geometry import so3
 from stages.hands.kinematics import finger_fk
 from stages.hands.morphology import Hand
-from stages.params import stage_nodes
+from stages.nodes import stage_nodes
 from stages.sim.controllers import Track
 from stages.sim.loop import outcome, simulate
 from stages.sim.scene import Scene, SceneSettings, build_scene

@@ -18,7 +18,7 @@ from pipeline.errors import StageFailed
 from stages.geometry import so3
 from stages.hands.export import write as write_hand
 from stages.hands.kinematics import hand_fk
-from stages.params import stage_nodes
+from stages.nodes import stage_nodes
 from stages.synthesis.plots import keyframe_figure
 from stages.synthesis.scene import write_scene
 from stages.synthesis.solve import (contact_points, design_loop, keyframe_q, max_penetration,

@@ -23,7 +23,7 @@ from stages.contact.postprocess import postprocess
 from stages.contact.validity import check, force_bound, torque_bound
 from stages.geometry import so3
 from stages.hands.morphology import Hand
-from stages.params import stage_nodes
+from stages.nodes import stage_nodes
 from stages.tasks.model import ObjectModel
 from stages.whole_hand import plots
 from stages.whole_hand.checks import (contact_modes, joint_rates, rolling_check,
