@@ -71,5 +71,3 @@ class Track:
         return (self.kp * (q_ref - q) + self.kd * (qd_ref - qd) + tau_ff
                 + self.inertia * qdd_ref + scene.hand_bias())
 
-
-CONTROLLERS = ("track",)
