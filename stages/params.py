@@ -145,19 +145,72 @@ class SimSceneParams:
 
 
 @dataclass
+class SqueezeParams:
+    #: every contact force inside this fraction of its friction cone
+    friction_margin: float = spec(gt=0.0, le=1.0)
+    #: and pressing with at least this normal force (N)
+    normal_min: float = spec(ge=0.0)
+
+
+@dataclass
 class TrackParams:
     #: the joint error (rad) at which the PD alone gives the drive's full torque
     full_torque_error: float = spec(gt=0.0)
     damping_ratio: float = spec(ge=0.0)
+    #: an internal squeeze added to the plan's forces (null: the plan's forces as they are)
+    squeeze: Optional[SqueezeParams] = None
+
+
+@dataclass
+class StepParams:
+    #: when the step is commanded (s, from the plan's start)
+    at: float = spec(ge=0.0)
+    #: rotation vector in the virtual object frame's axes (rad)
+    rotation: List[float] = spec([0.0, 0.0, 0.0], length=3)
+    #: translation in world axes (m)
+    translation: List[float] = spec([0.0, 0.0, 0.0], length=3)
+
+
+@dataclass
+class LiftParams:
+    #: index of the finger among the virtual object's fingers
+    finger: int = spec(ge=0)
+    start: float = spec(ge=0.0)
+    end: float = spec(ge=0.0)
+    #: added to the finger's connecting rest length (m)
+    distance: float = spec(gt=0.0)
+
+
+@dataclass
+class ObjectImpedanceParams:
+    #: object stiffness in the virtual frame: translation (N/m), rotation (N m/rad)
+    K_t: List[float] = spec([], length=3, items={"gt": 0.0})
+    K_r: List[float] = spec([], length=3, items={"gt": 0.0})
+    #: connecting spring stiffness (N/m)
+    K_conn: float = spec(gt=0.0)
+    #: damping ratio of every shaped coordinate
+    xi: float = spec(ge=0.0)
+    #: damping caps: translation (N s/m), rotation (N m s/rad), connecting (N s/m)
+    damping_max: List[float] = spec([], length=3, items={"ge": 0.0})
+    #: viscous damping on every coordinate (N m s/rad), for the null space of the shaping
+    joint_damping: float = spec(ge=0.0)
+    #: the preload keeps fingertip forces within this fraction of the friction coefficient
+    friction_margin: float = spec(gt=0.0, le=1.0)
+    #: each connecting spring's tension on a contact, at least and at most (N)
+    preload_min: float = spec(ge=0.0)
+    preload_max: float = spec(gt=0.0)
+    step: Optional[StepParams] = None
+    lift: Optional[LiftParams] = None
 
 
 @dataclass
 class SimulateParams:
-    controller: str = spec("track", choices=("track",))
+    controller: str = spec("track", choices=("track", "object_impedance"))
     #: seconds the object is held in place while the grasp closes, before the plan runs
     settle: float = spec(ge=0.0)
     scene: SimSceneParams = spec()
     track: TrackParams = spec()
+    object_impedance: ObjectImpedanceParams = spec()
 
 
 @dataclass

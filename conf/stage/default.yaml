@@ -162,7 +162,8 @@ grasp_quality:
   max_normal_force: 10.0
 simulate:
   # the hand's drives in the MuJoCo scene: track (joint PD on the whole-hand plan, with the
-  # plan's joint torques, the drives' inertia and gravity fed forward)
+  # plan's joint torques, the drives' inertia and gravity fed forward) or object_impedance
+  # (Wimböck et al.'s object-level impedance on the plan's fingertips)
   controller: track
   # the object held where the plan starts it while the fingers close on it (s): the plan's
   # fingertips may start a fraction of a millimetre off the surface
@@ -185,3 +186,31 @@ simulate:
     # planned contact forces, fed forward, set the grip rather than position errors
     full_torque_error: 2.0
     damping_ratio: 1.0
+    # an internal squeeze (no net wrench on the object) added to the plan's contact forces
+    # so that each lies inside this fraction of its friction cone and presses with at least
+    # normal_min (N); null feeds the plan's forces forward as they are
+    squeeze: null
+  object_impedance:
+    # Wimböck et al.'s object-level impedance, with their Table I gains (the DLR Hand II):
+    # object stiffness in the virtual frame, translation (N/m) and rotation (N m/rad), the
+    # connecting springs (N/m), and one damping ratio
+    K_t: [2000.0, 2000.0, 2000.0]
+    K_r: [10.0, 10.0, 10.0]
+    K_conn: 150.0
+    xi: 0.7
+    # each damping capped: translation (N s/m), rotation (N m s/rad), connecting (N s/m)
+    damping_max: [300.0, 3.0, 100.0]
+    # viscous damping on every coordinate (N m s/rad): a drive's friction, which holds the
+    # null space of the shaped coordinates
+    joint_damping: 0.01
+    # the preload: the smallest balanced squeeze with every fingertip force inside this
+    # fraction of the friction cone, each tension within [preload_min, preload_max] (N). The
+    # springs pull towards the fingertips' centroid, not along the contact normals, so a
+    # narrower cone leaves many grasps without a balanced squeeze
+    friction_margin: 0.8
+    preload_min: 0.5
+    preload_max: 20.0
+    # optional: a step on the desired virtual frame {at (s), rotation (rad, virtual frame
+    # axes), translation (m, world)}, and a finger lifted off {finger, start, end, distance}
+    step: null
+    lift: null

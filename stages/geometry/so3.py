@@ -6,6 +6,8 @@ optimisers: a step ``q <- exp(dr) * q`` stays regular through 180 degrees, unlik
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 _SMALL = 1e-8
@@ -66,6 +68,8 @@ def to_matrix(q: np.ndarray) -> np.ndarray:
 def from_matrix(m: np.ndarray) -> np.ndarray:
     """Rotation matrix to quaternion (Shepperd's method, stable for every rotation)."""
     m = np.asarray(m, dtype=float)
+    if m.shape == (3, 3):
+        return _from_matrix_one(m)
     tr = np.trace(m, axis1=-2, axis2=-1)
     d = np.stack([m[..., 0, 0], m[..., 1, 1], m[..., 2, 2], tr], axis=-1)
     k = np.argmax(d, axis=-1)
@@ -88,6 +92,27 @@ def from_matrix(m: np.ndarray) -> np.ndarray:
     stacked = np.stack(cases, axis=0)
     q = np.take_along_axis(stacked, idx[None, ..., None], axis=0)[0]
     return normalize(q)
+
+
+def _from_matrix_one(m: np.ndarray) -> np.ndarray:
+    """from_matrix for one matrix, in scalars: the batched form's array bookkeeping costs
+    some 0.2 ms a call, which a controller running at every simulation step feels."""
+    (a, b, c), (d, e, f), (g, h, i) = m.tolist()
+    tr = a + e + i
+    if tr >= max(a, e, i):
+        s = math.sqrt(max(1.0 + tr, 1e-300)) * 2
+        q = [(h - f) / s, (c - g) / s, (d - b) / s, 0.25 * s]
+    elif a >= e and a >= i:
+        s = math.sqrt(max(1.0 + a - e - i, 1e-300)) * 2
+        q = [0.25 * s, (d + b) / s, (g + c) / s, (h - f) / s]
+    elif e >= i:
+        s = math.sqrt(max(1.0 + e - i - a, 1e-300)) * 2
+        q = [(b + d) / s, 0.25 * s, (h + f) / s, (c - g) / s]
+    else:
+        s = math.sqrt(max(1.0 + i - a - e, 1e-300)) * 2
+        q = [(c + g) / s, (f + h) / s, 0.25 * s, (d - b) / s]
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return np.array([q[0] / n, q[1] / n, q[2] / n, q[3] / n])
 
 
 def exp(r: np.ndarray) -> np.ndarray:

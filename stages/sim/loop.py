@@ -32,9 +32,15 @@ class Record:
     object_quat: list = field(default_factory=list)
     finger_force: list = field(default_factory=list)
     hand_penetration: list = field(default_factory=list)
+    #: what the controller reports of itself (its ``last`` mapping), per record
+    controller: dict = field(default_factory=dict)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {k: np.asarray(v, dtype=float) for k, v in self.__dict__.items()}
+        out = {k: np.asarray(v, dtype=float) for k, v in self.__dict__.items()
+               if k != "controller"}
+        out.update({f"controller_{k}": np.asarray(v, dtype=float)
+                    for k, v in self.controller.items()})
+        return out
 
 
 def simulate(scene: Scene, controller: Callable[[float, Scene], np.ndarray], duration: float,
@@ -42,7 +48,8 @@ def simulate(scene: Scene, controller: Callable[[float, Scene], np.ndarray], dur
     """Run the loop from the scene's current state for ``duration`` seconds. For ``settle``
     seconds before, the object is held where it is (the scene's weld) while the controller
     closes the grasp at the plan's start (time 0); then it is released and the plan runs.
-    Recorded times count from the release."""
+    Recorded times count from the release; what the controller reports of itself (its
+    ``last`` mapping, if it has one) is recorded as ``controller_<key>``."""
     import mujoco
 
     m, d = scene.model, scene.data
@@ -71,6 +78,8 @@ def simulate(scene: Scene, controller: Callable[[float, Scene], np.ndarray], dur
             rec.finger_force.append(scene.finger_forces())
             rec.hand_penetration.append(max((c[2] for c in scene.hand_contacts()),
                                             default=0.0))
+            for key, v in getattr(controller, "last", {}).items():
+                rec.controller.setdefault(key, []).append(np.array(v, dtype=float))
         if k == steps:
             break
         d.ctrl[scene.actuators] = tau

@@ -185,6 +185,8 @@ class Scene:
     finger_geoms: list[np.ndarray]  # per finger
     object_geom: int
     table_geom: int | None
+    tip_sites: np.ndarray  # (n_fingers,) site id of each fingertip centre
+    coupling: np.ndarray  # (nv, nq): joint rates per coordinate rate
 
     @classmethod
     def compile(cls, spec: Any, hand: Hand) -> "Scene":
@@ -210,11 +212,16 @@ class Scene:
         ob = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, OBJECT)
         oj = model.body_jntadr[ob]
         table = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, TABLE)
+        sites = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"{f.name}_tip")
+                          for f in hand.fingers])
+        C = np.zeros((model.nv, len(dofs)))
+        for k, (a, r) in enumerate(zip(dofs, ratios)):
+            C[a, k] = r
         data.eq_active[model.equality(HOLD).id] = 0  # free unless a loop holds it
         return cls(model, data, hand, qpos, dofs, ratios, np.asarray(acts), ob,
                    int(model.jnt_qposadr[oj]), int(model.jnt_dofadr[oj]), finger_geoms,
                    mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, OBJECT),
-                   table if table >= 0 else None)
+                   table if table >= 0 else None, sites, C)
 
     def hold_object(self, on: bool) -> None:
         """Weld the object where it started (on) or let it move (off)."""
@@ -250,12 +257,64 @@ class Scene:
         keep = self.data.qpos.copy()
         self.set_hand(q)
         mujoco.mj_forward(self.model, self.data)
-        M = np.zeros((self.model.nv, self.model.nv))
-        mujoco.mj_fullM(self.model, self.data, M)
+        M = self.mass_matrix()
         self.data.qpos[:] = keep
         mujoco.mj_forward(self.model, self.data)
-        return np.array([float(r @ M[np.ix_(a, a)] @ r)
-                         for a, r in zip(self.joint_dof, self.joint_ratio)])
+        return np.diag(M).copy()
+
+    def mass_matrix(self) -> np.ndarray:
+        """The hand's mass matrix in its coordinates (nq, nq), C^T M C, at the current state
+        (as MuJoCo last computed it)."""
+        import mujoco
+
+        M = np.zeros((self.model.nv, self.model.nv))
+        mujoco.mj_fullM(self.model, self.data, M)
+        return self.coupling.T @ M @ self.coupling
+
+    def tips(self) -> tuple[np.ndarray, np.ndarray]:
+        """The fingertip centres (n_fingers, 3) and their Jacobians with respect to the hand's
+        coordinates (n_fingers, 3, nq), at the current state."""
+        import mujoco
+
+        x = self.data.site_xpos[self.tip_sites].copy()
+        J = np.zeros((len(self.tip_sites), 3, self.model.nv))
+        for i, s in enumerate(self.tip_sites):
+            mujoco.mj_jacSite(self.model, self.data, J[i], None, int(s))
+        return x, J @ self.coupling
+
+    def tip_positions(self, q: np.ndarray) -> np.ndarray:
+        """The fingertip centres (K, n_fingers, 3) at hand coordinates q (K, nq), by MuJoCo's
+        forward kinematics; the scene's state is left as it was."""
+        import mujoco
+
+        keep = self.data.qpos.copy()
+        out = np.empty((len(q), len(self.tip_sites), 3))
+        for k, qk in enumerate(np.asarray(q, float)):
+            self.set_hand(qk)
+            mujoco.mj_kinematics(self.model, self.data)
+            out[k] = self.data.site_xpos[self.tip_sites]
+        self.data.qpos[:] = keep
+        mujoco.mj_forward(self.model, self.data)
+        return out
+
+    def tip_jacobians(self, q: np.ndarray, points: np.ndarray, fingers: np.ndarray
+                      ) -> np.ndarray:
+        """Jacobians (N, 3, nq) with respect to the hand's coordinates of world points (N, 3)
+        fixed to the distal bodies of ``fingers`` (N,), at coordinates q (nq,); the scene's
+        state is left as it was."""
+        import mujoco
+
+        keep = self.data.qpos.copy()
+        self.set_hand(q)
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+        J = np.zeros((len(points), 3, self.model.nv))
+        for k, (p, f) in enumerate(zip(np.asarray(points, float), fingers)):
+            body = int(self.model.site_bodyid[self.tip_sites[int(f)]])
+            mujoco.mj_jac(self.model, self.data, J[k], None, p, body)
+        self.data.qpos[:] = keep
+        mujoco.mj_forward(self.model, self.data)
+        return J @ self.coupling
 
     def set_object(self, pos: np.ndarray, quat: np.ndarray) -> None:
         a = self.object_qpos

@@ -23,7 +23,10 @@ from stages.hands.kinematics import finger_fk
 from stages.hands.morphology import Hand
 from stages.nodes import stage_nodes
 from stages.sim.controllers import Track
-from stages.sim.loop import outcome, simulate
+from stages.sim.impedance import ObjectImpedance
+from stages.sim import step
+from stages.sim.loop import cause, outcome, simulate
+from stages.sim.squeeze import squeeze_torques
 from stages.sim.scene import Scene, SceneSettings, build_scene
 from stages.simulate import plots
 from stages.tasks.model import ObjectModel, gravity_vector
@@ -58,23 +61,29 @@ def run(ctx: Any) -> dict[str, Any]:
     mujoco.mj_forward(scene.model, scene.data)
     ctx.path("scene.xml").write_text(spec.to_xml())
     t_plan = plan["t"]
-    ctl = Track.from_plan(scene, t_plan, plan["q"], plan["joint_torque"], params["track"])
+    ctl = controller(scene, plan, params, float(task["mu"]), meta["contact_mu"])
     sim = simulate(scene, ctl, float(t_plan[-1] - t_plan[0]), int(budget["record_every"]),
                    settle=float(params["settle"]))
     sim["t"] = sim["t"] + float(t_plan[0])
     hand_active = ((plan["contact_c"] > 0.5) & ~plan["contact_is_environment"][None]).any(1)
-    res = outcome(sim, t_plan, plan["object_pos"], plan["object_quat"], hand.tau_max,
-                  hand_active)
+    if isinstance(ctl, ObjectImpedance) and ctl.step is not None:
+        res = stepped_outcome(ctl, sim, plan, hand.tau_max, hand_active)
+    else:
+        res = outcome(sim, t_plan, plan["object_pos"], plan["object_quat"], hand.tau_max,
+                      hand_active)
     ctx.save_arrays(t=sim["t"], q=sim["q"], qd=sim["qd"], joint_torque=sim["tau"],
                     object_pos=sim["object_pos"], object_quat=sim["object_quat"],
                     finger_force=sim["finger_force"],
-                    hand_penetration=sim["hand_penetration"])
+                    hand_penetration=sim["hand_penetration"],
+                    **{k: v for k, v in sim.items() if k.startswith("controller_")})
     ctx.meta.update(controller=params["controller"], hand=hand.name,
                     coordinates=coordinate_names(hand), timestep=scene.model.opt.timestep,
-                    kp=ctl.kp.tolist(), kd=ctl.kd.tolist())
+                    **controller_meta(ctl))
     title = f"{task['name']} ({hand.name} hand, {params['controller']})"
     plots.tracking(ctx.path("tracking.png"), t_plan, plan["object_pos"], plan["object_quat"],
                    sim["t"], sim["object_pos"], sim["object_quat"], title)
+    if isinstance(ctl, ObjectImpedance):
+        plots.impedance(ctx.path("impedance.png"), sim, title)
     # the replay at the plan's frame rate: the hand's simulated joints and contact forces
     every = max(1, int(round(float(np.median(np.diff(t_plan))) / (sim["t"][1] - sim["t"][0]))))
     k = np.arange(0, len(sim["t"]), every)
@@ -86,6 +95,7 @@ def run(ctx: Any) -> dict[str, Any]:
                 0.5 * obj.shape.bounding_radius() / max(fmax, 1e-9),
                 joints=(coordinate_names(hand), sim["qd"][k], sim["tau"][k]))
     metrics: dict[str, Any] = {"controller": params["controller"], **res,
+                               **controller_metrics(ctl, sim),
                                "rest_hand_contacts": rest_contacts,
                                "simulated_seconds": float(sim["t"][-1] - sim["t"][0]),
                                "seconds": time.perf_counter() - t0}
@@ -95,6 +105,71 @@ def run(ctx: Any) -> dict[str, Any]:
         raise StageFailed(f"simulated run falls short: {res['cause']}", metrics)
     metrics["status"] = "ok"
     return metrics
+
+
+def controller(scene: Scene, plan: dict[str, np.ndarray], params: dict[str, Any],
+               mu: float, mu_of_contacts: list[float]) -> Track | ObjectImpedance:
+    """The controller ``stage.simulate.controller`` names, set up from the plan."""
+    if params["controller"] == "object_impedance":
+        try:
+            return ObjectImpedance.from_plan(scene, plan, params["object_impedance"], mu,
+                                             params["track"])
+        except ValueError as err:
+            raise StageFailed(str(err), {"status": "failed"}) from err
+    tau = np.asarray(plan["joint_torque"], float)
+    sq = params["track"].get("squeeze")
+    if sq:
+        extra, _ = squeeze_torques(scene, plan, np.asarray(mu_of_contacts, float),
+                                   float(sq["friction_margin"]), float(sq["normal_min"]))
+        tau = tau + extra
+    return Track.from_plan(scene, plan["t"], plan["q"], tau, params["track"])
+
+
+def stepped_outcome(ctl: ObjectImpedance, sim: dict[str, np.ndarray],
+                    plan: dict[str, np.ndarray], tau_max: np.ndarray,
+                    hand_active: np.ndarray) -> dict[str, Any]:
+    """A run with a commanded step is judged by the step (Wimböck et al.'s experiments):
+    success is the virtual frame settled within the band of the commanded value at the end,
+    with the object not dropped. The object's errors are measured against its pose carried
+    rigidly with the commanded frame. Fingertips that roll turn the object further than the
+    frame; that is reported beside the step, not judged."""
+    t = sim["t"]
+    ref_p, ref_q = ctl.object_reference(t, plan["t"], plan["object_pos"], plan["object_quat"])
+    res = outcome(sim, t, ref_p, ref_q, tau_max,
+                  np.interp(t, plan["t"], hand_active.astype(float)) > 0.5)
+    st = ctl.step
+    k0 = int(np.clip(np.searchsorted(t, st.at, side="left") - 1, 0, len(t) - 1))
+    lam = sim["controller_inertia"][k0]
+    K = np.concatenate([ctl.K_t, ctl.K_r])
+    R0 = so3.to_matrix(sim["controller_frame_quat"][k0])
+    if np.linalg.norm(st.rotation) > 0.0:
+        e, off = st.rotation / np.linalg.norm(st.rotation), 3
+    else:
+        e, off = R0.T @ (st.translation / np.linalg.norm(st.translation)), 0
+    w = e * e
+    resp = step.report(sim, st, ctl.xi, float(w @ K[off:off + 3]), float(w @ lam[off:off + 3]))
+    ok = not res["dropped"] and resp["final_error"] <= step.BAND
+    res.update({f"step_{k}": v for k, v in resp.items()}, success=bool(ok))
+    res["cause"] = "" if ok else (cause(res) if res["dropped"] else
+                                  f"the step settles {resp['final_error'] * 100:.1f} % off")
+    return res
+
+
+def controller_meta(ctl: Track | ObjectImpedance) -> dict[str, Any]:
+    """The controller's gains, for meta.json."""
+    if isinstance(ctl, ObjectImpedance):
+        return {"fingers": ctl.fingers.tolist(), "K_t": ctl.K_t.tolist(),
+                "K_r": ctl.K_r.tolist(), "K_conn": ctl.K_c.tolist(), "xi": ctl.xi,
+                "preload": ctl.preload.tolist()}
+    return {"kp": ctl.kp.tolist(), "kd": ctl.kd.tolist()}
+
+
+def controller_metrics(ctl: Track | ObjectImpedance, sim: dict[str, np.ndarray]
+                       ) -> dict[str, Any]:
+    if not isinstance(ctl, ObjectImpedance):
+        return {}
+    return {"preload_max": float(ctl.preload.max(initial=0.0)),
+            "preload_infeasible_frames": int(ctl.preload_infeasible)}
 
 
 def _tip_points(hand: Hand, base_p: np.ndarray, base_q: np.ndarray, q: np.ndarray
