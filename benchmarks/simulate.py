@@ -2,11 +2,13 @@
 controller: success, the object's errors against the plan, drops, torque saturation, the
 cause of each failure, and the simulation's real-time factor.
 
-    .venv/bin/python benchmarks/simulate.py [tasks=a,b] [profile=ci] [controllers=track]
-                                            [overrides ...]
+    .venv/bin/python benchmarks/simulate.py [tasks=a,b] [profile=ci]
+                                            [controllers=track,object_impedance] [overrides ...]
 
 Runs the DAG in a temporary outputs directory (the stages before ``simulate`` are shared by
-the controllers through the cache) and prints one table per controller.
+the controllers through the cache) and prints one table per controller. The count at the end
+is over the tasks run with the designed hand; a task that asks for a reference hand (Wimböck
+et al.'s experiments on the DLR Hand II) is listed with its hand.
 """
 from __future__ import annotations
 
@@ -22,7 +24,7 @@ from _args import run_quiet, tasks_profile_overrides  # noqa: E402
 
 
 def main(argv: list[str]) -> None:
-    controllers = ["track"]
+    controllers = ["track", "object_impedance"]
     rest = []
     for a in argv:
         if a.startswith("controllers="):
@@ -35,26 +37,29 @@ def main(argv: list[str]) -> None:
         print(f"controller={ctl}, profile={profile}")
         print(f"{'task':<27} {'ok':>3} {'pos max':>8} {'final':>6} {'rot max':>8} {'final':>6} "
               f"{'drop':>5} {'sat':>5} {'rtf':>5}  cause")
-        n = 0
+        n = total = 0
         for t in tasks:
             cfg, res = run_quiet([f"task={t}", f"profile={profile}", f"paths.outputs={out}",
                                   "progress=false", f"stage.simulate.controller={ctl}",
                                   *extra])
             rec = res.records.get("simulate")
+            designed = cfg.hand.kind == "designed"
+            total += designed
             if rec is None or rec.state == "skipped" or not rec.path:
                 why = next((f"{k}: {r.reason}" for k, r in res.records.items()
                             if r.state == "failed"), "not run")
                 print(f"{t:<27} {'-':>3}  {why}")
                 continue
             m = json.loads((Path(rec.path) / "metrics.json").read_text())
-            n += bool(m["success"])
-            print(f"{t:<27} {'yes' if m['success'] else 'no':>3} "
+            n += designed and bool(m["success"])
+            name = t if designed else f"{t} ({cfg.hand.name})"
+            print(f"{name:<27} {'yes' if m['success'] else 'no':>3} "
                   f"{1e3 * m['position_error_max']:6.1f}mm {1e3 * m['position_error_final']:6.1f} "
                   f"{m['orientation_error_max_deg']:7.1f}° "
                   f"{m['orientation_error_final_deg']:6.1f} {str(m['dropped'])[0]:>5} "
                   f"{m['torque_saturated_fraction']:5.2f} {m['real_time_factor']:5.1f}  "
                   f"{m['cause']}")
-        print(f"{n} of {len(tasks)} tasks succeed in simulation under {ctl}\n")
+        print(f"{n} of {total} designed-hand tasks succeed in simulation under {ctl}\n")
 
 
 if __name__ == "__main__":

@@ -151,6 +151,8 @@ def write_baseline(result: dict, path: Path, shared: dict) -> None:
                     if not any(fnmatch.fnmatch(k, p) for p in ignore)},
         "tolerances": old.get("tolerances", {}),
         "ignore": old.get("ignore", list(DEFAULT_IGNORE)),
+        # what the task took (not compared): the next run starts the longest tasks first
+        "seconds": round(float(result.get("seconds", 0.0)), 1),
     }
     path.write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
 
@@ -177,6 +179,18 @@ def parse_args(argv: Sequence[str]) -> tuple[dict[str, Any], list[str]]:
     return opts, rest
 
 
+def longest_first(tasks: Sequence[str], base_dir: Path = BASELINES) -> list[str]:
+    """The tasks ordered by the seconds their baselines record, longest first; a task
+    without a recorded time counts as the longest."""
+    def cost(t: str) -> float:
+        path = base_dir / f"{t}.json"
+        try:
+            return float(json.loads(path.read_text()).get("seconds", math.inf))
+        except (OSError, ValueError):
+            return math.inf
+    return sorted(tasks, key=lambda t: (-cost(t), t))
+
+
 def _run_all(tasks: Sequence[str], overrides: Sequence[str], address: str | None,
              workers: int) -> dict[str, dict]:
     """Every task on the cluster (a local one, or the scheduler at ``address``)."""
@@ -187,8 +201,10 @@ def _run_all(tasks: Sequence[str], overrides: Sequence[str], address: str | None
 
     results: dict[str, dict] = {}
     with dask_client(address, workers) as client:
+        # longest first (by the baselines' last timings; unknown ones first of all), so that
+        # no long task is left to run alone at the end
         futures = {client.submit(run_task, t, overrides, pure=False, key=f"regress-{t}"): t
-                   for t in tasks}
+                   for t in longest_first(tasks)}
         with counter("tasks", len(futures), log=lambda m: print(m, flush=True)) as advance:
             for fut in as_completed(list(futures), loop=client.loop):
                 t = futures[fut]

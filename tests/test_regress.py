@@ -1,6 +1,7 @@
 """The regression over the whole catalogue under profile=ci, and its comparison logic."""
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -42,3 +43,12 @@ def test_catalogue_regression_passes(catalogue_outputs):
     print(res.stdout[-5000:])
     assert res.returncode == 0, res.stdout[-5000:] + res.stderr[-3000:]
     assert " 0 failed" in res.stdout
+
+
+def test_the_longest_tasks_start_first(tmp_path):
+    from pipeline.regress import longest_first
+
+    for name, sec in (("a", 3.0), ("b", 40.0), ("c", 12.5)):
+        (tmp_path / f"{name}.json").write_text(json.dumps({"metrics": {}, "seconds": sec}))
+    (tmp_path / "d.json").write_text(json.dumps({"metrics": {}}))  # never timed
+    assert longest_first(["a", "b", "c", "d", "e"], tmp_path) == ["d", "e", "b", "c", "a"]

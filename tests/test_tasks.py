@@ -28,7 +28,9 @@ def test_catalogue_is_complete():
                 "tabletop_rotate_top", "horizontal", "horizontal_gravity", "circle",
                 "circle_gravity", "hemisphere", "sphere_rotate", "sphere_rotate_translate",
                 "sphere_rotate_xy_translate", "pencil_pickup", "sphere_translate",
-                "egg_rotate", "ball_rotate", "ball_translate"}
+                "egg_rotate", "ball_rotate", "ball_translate",
+                # Wimböck et al.'s experiments on the DLR Hand II
+                "impedance_rotation_step", "impedance_translation_step"}
     assert set(TASKS) == expected
 
 
@@ -52,8 +54,9 @@ def test_every_task_composes_and_expands(name):
     assert np.abs(d).max() <= 1e-3
 
 
-def test_cfg_job_prints_the_composed_task(tmp_path):
-    res = run_pipeline_cli(tmp_path / "o", "task=egg_rotate", fixture=False)
+def test_cfg_job_prints_the_composed_task(catalogue_outputs):
+    # the CLI runs the real DAG (under profile=ci, from the catalogue's cache where it has it)
+    res = run_pipeline_cli(catalogue_outputs, "task=egg_rotate", "profile=ci", fixture=False)
     assert res.returncode == 0, res.stderr
     import subprocess
     import sys

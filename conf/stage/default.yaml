@@ -185,11 +185,14 @@ simulate:
     # soft position gains: kp is the torque limit over this joint error (rad), so that the
     # planned contact forces, fed forward, set the grip rather than position errors
     full_torque_error: 2.0
-    damping_ratio: 1.0
+    # over-damped: a finger driven onto the object by the fed-forward contact force does not
+    # bounce off it
+    damping_ratio: 3.0
     # an internal squeeze (no net wrench on the object) added to the plan's contact forces
     # so that each lies inside this fraction of its friction cone and presses with at least
-    # normal_min (N); null feeds the plan's forces forward as they are
-    squeeze: null
+    # normal_min (N); null feeds the plan's forces forward as they are. Without it a plan
+    # without gravity presses with a hundredth of a newton and the object floats off.
+    squeeze: {friction_margin: 0.6, normal_min: 0.3}
   object_impedance:
     # Wimböck et al.'s object-level impedance, with their Table I gains (the DLR Hand II):
     # object stiffness in the virtual frame, translation (N/m) and rotation (N m/rad), the
