@@ -11,12 +11,11 @@ import numpy as np
 import pytest
 
 from stages.geometry import so3
-from stages.geometry.shapes import Sphere
 from stages.sim import step as stepmod
 from stages.sim.preload import Preload
 from stages.sim.virtual_object import frame, mixing, potentials
 
-from tests.test_simulate import CENTRE, MASS, RADIUS, SETTINGS, grasp, three_finger_hand
+from tests.test_simulate import CENTRE, held_scene
 
 RNG = np.random.default_rng(7)
 
@@ -203,19 +202,9 @@ def test_step_coordinate_reads_a_rotation_about_the_steps_axis():
 @pytest.fixture(scope="module")
 def impedance_scene():
     pytest.importorskip("mujoco")
-    import mujoco
-
     from stages.sim.impedance import ObjectImpedance
-    from stages.sim.scene import Scene, build_scene
 
-    hand = three_finger_hand()
-    q, tau = grasp(hand)
-    spec = build_scene(hand, np.zeros(3), so3.identity(), Sphere(RADIUS), MASS,
-                       0.4 * MASS * RADIUS**2 * np.eye(3), 0.8, np.array([0, 0, -9.81]),
-                       None, CENTRE, so3.identity(), SETTINGS)
-    scene = Scene.compile(spec, hand)
-    scene.set_hand(q)
-    mujoco.mj_forward(scene.model, scene.data)
+    scene, q, tau = held_scene()
     tip = scene.tip_positions(q[None])[0]
     normal = (tip - CENTRE) / np.linalg.norm(tip - CENTRE, axis=1)[:, None]
     T = 3

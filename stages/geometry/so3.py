@@ -98,14 +98,15 @@ def _from_matrix_one(m: np.ndarray) -> np.ndarray:
     """from_matrix for one matrix, in scalars: the batched form's array bookkeeping costs
     some 0.2 ms a call, which a controller running at every simulation step feels."""
     (a, b, c), (d, e, f), (g, h, i) = m.tolist()
-    tr = a + e + i
-    if tr >= max(a, e, i):
-        s = math.sqrt(max(1.0 + tr, 1e-300)) * 2
+    diag = [a, e, i, a + e + i]
+    k = diag.index(max(diag))  # the batched form's case, ties included
+    if k == 3:
+        s = math.sqrt(max(1.0 + diag[3], 1e-300)) * 2
         q = [(h - f) / s, (c - g) / s, (d - b) / s, 0.25 * s]
-    elif a >= e and a >= i:
+    elif k == 0:
         s = math.sqrt(max(1.0 + a - e - i, 1e-300)) * 2
         q = [0.25 * s, (d + b) / s, (g + c) / s, (h - f) / s]
-    elif e >= i:
+    elif k == 1:
         s = math.sqrt(max(1.0 + e - i - a, 1e-300)) * 2
         q = [(b + d) / s, 0.25 * s, (h + f) / s, (c - g) / s]
     else:

@@ -50,6 +50,8 @@ class Track:
     kp: np.ndarray  # (nq,) N m / rad
     kd: np.ndarray  # (nq,) N m s / rad
     inertia: np.ndarray  # (nq,) kg m^2: each coordinate's diagonal of the mass matrix
+    #: plan frames where no internal squeeze was found (None: no squeeze asked for)
+    squeeze_infeasible: int | None = None
 
     name = "track"
 

@@ -34,11 +34,16 @@ def predicted_settling(xi: float, omega: float, band: float = BAND) -> float:
     return -math.log(band * math.sqrt(1.0 - xi * xi)) / (xi * omega)
 
 
+def before(t: np.ndarray, at: float) -> int:
+    """The last record before the step (the reference of every measure)."""
+    return int(np.clip(np.searchsorted(t, at, side="left") - 1, 0, len(t) - 1))
+
+
 def step_coordinate(t: np.ndarray, pos: np.ndarray, quat: np.ndarray, at: float,
                     rotation: np.ndarray, translation: np.ndarray) -> tuple[np.ndarray, float]:
     """The frame's coordinate along the step (rad or m) at each record, and its commanded
     value. A step with a rotation is measured as a rotation."""
-    k0 = int(np.clip(np.searchsorted(t, at, side="left") - 1, 0, len(t) - 1))
+    k0 = before(t, at)
     rotation, translation = np.asarray(rotation, float), np.asarray(translation, float)
     quat = so3.continuous(np.asarray(quat, float))
     if np.linalg.norm(rotation) > 0.0:
@@ -63,21 +68,29 @@ def response(t: np.ndarray, x: np.ndarray, target: float, at: float,
             "final_error": float(abs(xs[-1] - target) / target)}
 
 
-def report(sim: dict[str, np.ndarray], step: Any, xi: float, stiffness: float,
-           inertia: float) -> dict[str, float]:
+def report(sim: dict[str, np.ndarray], step: Any, xi: float, K: np.ndarray
+           ) -> dict[str, float]:
     """The step's response measured from the recorded virtual frame, beside the second-order
-    prediction (stiffness and inertia of the step's coordinate), and the coupling Wimböck et
-    al. report: how much the other impedance quantity changes during the step, and what is
-    left of the stepped one at the end."""
+    prediction, and the coupling Wimböck et al. report: how much the other impedance quantity
+    changes during the step, and what is left of the stepped one at the end. The prediction
+    takes the stiffness K (6,: translation, rotation, virtual frame axes) and the recorded
+    inertia of the shaped coordinates just before the step, both along the step's axis."""
     t = sim["t"]
     x, target = step_coordinate(t, sim["controller_frame_pos"], sim["controller_frame_quat"],
                                 step.at, step.rotation, step.translation)
     out = response(t, x, target, step.at)
-    omega = math.sqrt(stiffness / inertia)
+    k0 = before(t, step.at)
+    lam = sim["controller_inertia"][k0]
     rotating = np.linalg.norm(step.rotation) > 0.0
+    if rotating:
+        e, off = step.rotation / np.linalg.norm(step.rotation), 3
+    else:  # a world translation, in the frame's axes
+        R0 = so3.to_matrix(sim["controller_frame_quat"][k0])
+        e, off = R0.T @ (step.translation / np.linalg.norm(step.translation)), 0
+    w = e * e
+    omega = math.sqrt(float(w @ K[off:off + 3]) / float(w @ lam[off:off + 3]))
     stepped, other = ("m_O", "f_O") if rotating else ("f_O", "m_O")
     o = sim[f"controller_{other}"]
-    k0 = int(np.clip(np.searchsorted(t, step.at, side="left") - 1, 0, len(t) - 1))
     out.update({
         "target": target,
         "overshoot_predicted": predicted_overshoot(xi),

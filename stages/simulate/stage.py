@@ -119,9 +119,11 @@ def controller(scene: Scene, plan: dict[str, np.ndarray], params: dict[str, Any]
     tau = np.asarray(plan["joint_torque"], float)
     sq = params["track"].get("squeeze")
     if sq:
-        extra, _ = squeeze_torques(scene, plan, np.asarray(mu_of_contacts, float),
-                                   float(sq["friction_margin"]), float(sq["normal_min"]))
-        tau = tau + extra
+        extra, bad = squeeze_torques(scene, plan, np.asarray(mu_of_contacts, float),
+                                     float(sq["friction_margin"]), float(sq["normal_min"]))
+        ctl = Track.from_plan(scene, plan["t"], plan["q"], tau + extra, params["track"])
+        ctl.squeeze_infeasible = bad
+        return ctl
     return Track.from_plan(scene, plan["t"], plan["q"], tau, params["track"])
 
 
@@ -137,17 +139,7 @@ def stepped_outcome(ctl: ObjectImpedance, sim: dict[str, np.ndarray],
     ref_p, ref_q = ctl.object_reference(t, plan["t"], plan["object_pos"], plan["object_quat"])
     res = outcome(sim, t, ref_p, ref_q, tau_max,
                   np.interp(t, plan["t"], hand_active.astype(float)) > 0.5)
-    st = ctl.step
-    k0 = int(np.clip(np.searchsorted(t, st.at, side="left") - 1, 0, len(t) - 1))
-    lam = sim["controller_inertia"][k0]
-    K = np.concatenate([ctl.K_t, ctl.K_r])
-    R0 = so3.to_matrix(sim["controller_frame_quat"][k0])
-    if np.linalg.norm(st.rotation) > 0.0:
-        e, off = st.rotation / np.linalg.norm(st.rotation), 3
-    else:
-        e, off = R0.T @ (st.translation / np.linalg.norm(st.translation)), 0
-    w = e * e
-    resp = step.report(sim, st, ctl.xi, float(w @ K[off:off + 3]), float(w @ lam[off:off + 3]))
+    resp = step.report(sim, ctl.step, ctl.xi, np.concatenate([ctl.K_t, ctl.K_r]))
     ok = not res["dropped"] and resp["final_error"] <= step.BAND
     res.update({f"step_{k}": v for k, v in resp.items()}, success=bool(ok))
     res["cause"] = "" if ok else (cause(res) if res["dropped"] else
@@ -167,7 +159,8 @@ def controller_meta(ctl: Track | ObjectImpedance) -> dict[str, Any]:
 def controller_metrics(ctl: Track | ObjectImpedance, sim: dict[str, np.ndarray]
                        ) -> dict[str, Any]:
     if not isinstance(ctl, ObjectImpedance):
-        return {}
+        return ({} if ctl.squeeze_infeasible is None
+                else {"squeeze_infeasible_frames": int(ctl.squeeze_infeasible)})
     return {"preload_max": float(ctl.preload.max(initial=0.0)),
             "preload_infeasible_frames": int(ctl.preload_infeasible)}
 
