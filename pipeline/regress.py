@@ -151,8 +151,11 @@ def write_baseline(result: dict, path: Path, shared: dict) -> None:
                     if not any(fnmatch.fnmatch(k, p) for p in ignore)},
         "tolerances": old.get("tolerances", {}),
         "ignore": old.get("ignore", list(DEFAULT_IGNORE)),
-        # what the task took (not compared): the next run starts the longest tasks first
-        "seconds": round(float(result.get("seconds", 0.0)), 1),
+        # what the task took (not compared): the next run starts the longest tasks first. A
+        # run served wholly from the cache says nothing of that; the recorded time stays
+        "seconds": (round(float(result.get("seconds", 0.0)), 1)
+                    if any(r["state"] == "computed" for r in result["records"].values())
+                    or "seconds" not in old else old["seconds"]),
     }
     path.write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
 

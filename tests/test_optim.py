@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from stages.optim.solver import levenberg_marquardt
+from stages.optim.solver import band_solve, levenberg_marquardt, lower_band
 
 
 def chain_problem(T: int = 60):
@@ -45,6 +45,34 @@ def test_band_ordering_reaches_the_colamd_minimum():
     assert a.converged and b.converged
     assert abs(a.cost - b.cost) <= 1e-9 * max(a.cost, 1.0)
     assert np.allclose(a.x, b.x, atol=1e-7)
+
+
+def test_band_solve_matches_a_dense_solve():
+    rng = np.random.default_rng(3)
+    n, w = 40, 3
+    B = sp.random(n, n, density=0.3, random_state=4, format="csr")
+    B = sp.triu(sp.tril(B, w), -w)  # a band of half width 3
+    H = (B.T @ B).tocsc()
+    # duplicate entries in the sparse storage are summed, as the sparse matrix means them
+    H = (H + sp.csc_matrix((np.ones(1), ([0], [0])), shape=(n, n))).tocsc()
+    band = lower_band(H)
+    assert band is not None and band.shape[0] <= 2 * w + 1
+    damping = rng.uniform(0.1, 1.0, n)
+    rhs = rng.normal(size=n)
+    x = band_solve(band, damping, rhs)
+    assert np.allclose((H.toarray() + np.diag(damping)) @ x, rhs, atol=1e-9)
+    assert np.array_equal(lower_band(H), band)  # the solve does not change the band
+
+
+def test_band_solve_reports_an_indefinite_matrix_and_a_wide_band_is_declined():
+    H = sp.csc_matrix(np.array([[1.0, 2.0], [2.0, 1.0]]))
+    ab = lower_band(sp.csc_matrix(np.eye(8)))
+    assert ab is not None and ab.shape == (1, 8)
+    assert lower_band(H) is None  # half width 1 of size 2: no band worth the name
+    dense = np.zeros((2, 2))
+    dense[0] = [1.0, 1.0]
+    dense[1, 0] = 2.0
+    assert np.all(np.isnan(band_solve(dense, np.zeros(2), np.ones(2))))
 
 
 def test_unknown_ordering_is_refused():

@@ -52,3 +52,18 @@ def test_the_longest_tasks_start_first(tmp_path):
         (tmp_path / f"{name}.json").write_text(json.dumps({"metrics": {}, "seconds": sec}))
     (tmp_path / "d.json").write_text(json.dumps({"metrics": {}}))  # never timed
     assert longest_first(["a", "b", "c", "d", "e"], tmp_path) == ["d", "e", "b", "c", "a"]
+
+
+def test_a_baseline_keeps_its_time_when_the_run_was_served_from_the_cache(tmp_path):
+    from pipeline.regress import write_baseline
+
+    path = tmp_path / "t.json"
+    computed = {"task": "t", "metrics": {"s.x": 1.0}, "seconds": 42.0,
+                "records": {"s": {"state": "computed", "reason": ""}}}
+    write_baseline(computed, path, {})
+    assert json.loads(path.read_text())["seconds"] == 42.0
+    cached = {**computed, "seconds": 0.4, "records": {"s": {"state": "cached", "reason": ""}}}
+    write_baseline(cached, path, {})
+    assert json.loads(path.read_text())["seconds"] == 42.0
+    write_baseline({**computed, "seconds": 30.0}, path, {})
+    assert json.loads(path.read_text())["seconds"] == 30.0
