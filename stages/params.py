@@ -153,12 +153,30 @@ class SqueezeParams:
 
 
 @dataclass
+class ObjectFeedbackParams:
+    #: natural frequency (rad/s) and damping ratio of the object on its corrective spring
+    omega: float = spec(gt=0.0)
+    xi: float = spec(ge=0.0)
+    #: integral time (s); 0 switches the integral off
+    integral_time: float = spec(ge=0.0)
+    #: the corrective wrench's limits per component: force (N), moment (N m)
+    force_max: float = spec(gt=0.0)
+    moment_max: float = spec(gt=0.0)
+    #: the corrected fingertip forces stay inside this fraction of the friction cone
+    friction_margin: float = spec(gt=0.0, le=1.0)
+    #: seconds between two updates: the rate at which the object's pose is measured
+    period: float = spec(gt=0.0)
+
+
+@dataclass
 class TrackParams:
     #: the joint error (rad) at which the PD alone gives the drive's full torque
     full_torque_error: float = spec(gt=0.0)
     damping_ratio: float = spec(ge=0.0)
     #: an internal squeeze added to the plan's forces (null: the plan's forces as they are)
     squeeze: Optional[SqueezeParams] = None
+    #: object-pose feedback (null: none)
+    object_feedback: Optional[ObjectFeedbackParams] = None
 
 
 @dataclass

@@ -68,11 +68,12 @@ def held_scene(noslip: int = SETTINGS.noslip_iterations) -> tuple[Scene, np.ndar
     return scene, q, tau
 
 
-def hold(scene: Scene, q: np.ndarray, tau: np.ndarray, seconds: float) -> dict:
+def hold(scene: Scene, q: np.ndarray, tau: np.ndarray, seconds: float,
+         feedback=None) -> dict:
     t = np.array([0.0, seconds])
     ctl = Track(Plan(t, np.stack([q, q])), Plan(t, np.stack([tau, tau])),
                 kp=scene.hand.tau_max / 2.0, kd=np.full(len(q), 0.05),
-                inertia=scene.coordinate_inertia(q))
+                inertia=scene.coordinate_inertia(q), feedback=feedback)
     return simulate(scene, ctl, seconds, record_every=10)
 
 

@@ -193,6 +193,20 @@ simulate:
     # normal_min (N); null feeds the plan's forces forward as they are. Without it a plan
     # without gravity presses with a hundredth of a newton and the object floats off.
     squeeze: {friction_margin: 0.6, normal_min: 0.3}
+    # object-pose feedback, with the object's pose measured every period (s): a corrective
+    # wrench from its pose error against the plan, as if the object sat on a spring of
+    # natural frequency omega (rad/s) and damping ratio xi, with an integral over
+    # integral_time (s), each component within force_max (N) and moment_max (N m); shared
+    # over the fingertips that touch it and kept inside friction_margin of their cones.
+    # null: the fingers follow the plan whatever the object does
+    object_feedback:
+      omega: 80.0
+      xi: 0.7
+      integral_time: 0.3
+      force_max: 3.0
+      moment_max: 0.1
+      friction_margin: 0.8
+      period: 0.001
   object_impedance:
     # Wimböck et al.'s object-level impedance, with their Table I gains (the DLR Hand II):
     # object stiffness in the virtual frame, translation (N/m) and rotation (N m/rad), the

@@ -13,6 +13,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from stages.sim.object_feedback import ObjectFeedback
+
 
 class Plan:
     """A trajectory sampled at frames t (T,), linear in between: values (T, n)."""
@@ -52,6 +54,8 @@ class Track:
     inertia: np.ndarray  # (nq,) kg m^2: each coordinate's diagonal of the mass matrix
     #: plan frames where no internal squeeze was found (None: no squeeze asked for)
     squeeze_infeasible: int | None = None
+    #: object-pose feedback (None: the fingers follow the plan whatever the object does)
+    feedback: ObjectFeedback | None = None
 
     name = "track"
 
@@ -70,6 +74,14 @@ class Track:
         q_ref, qd_ref, qdd_ref = self.q.at(t)
         tau_ff = self.tau.at(t)[0]
         q, qd = scene.hand_q()
-        return (self.kp * (q_ref - q) + self.kd * (qd_ref - qd) + tau_ff
-                + self.inertia * qdd_ref + scene.hand_bias())
+        tau = (self.kp * (q_ref - q) + self.kd * (qd_ref - qd) + tau_ff
+               + self.inertia * qdd_ref + scene.hand_bias())
+        if self.feedback is not None:
+            tau = tau + self.feedback.torques(t, scene)
+        return tau
+
+    @property
+    def last(self) -> dict[str, np.ndarray]:
+        """What the loop records of the controller: the corrective wrench, if any."""
+        return {} if self.feedback is None else {"feedback_wrench": self.feedback.last_wrench}
 

@@ -188,6 +188,12 @@ class Scene:
     tip_sites: np.ndarray  # (n_fingers,) site id of each fingertip centre
     coupling: np.ndarray  # (nv, nq): joint rates per coordinate rate
 
+    def __post_init__(self) -> None:
+        # the finger of each geom, -1 for geoms of no finger
+        self.geom_finger = np.full(self.model.ngeom, -1)
+        for i, g in enumerate(self.finger_geoms):
+            self.geom_finger[g] = i
+
     @classmethod
     def compile(cls, spec: Any, hand: Hand) -> "Scene":
         import mujoco
@@ -326,6 +332,14 @@ class Scene:
         w = self.data.qpos[a + 3:a + 7]
         return self.data.qpos[a:a + 3].copy(), so3.normalize(np.array([w[1], w[2], w[3], w[0]]))
 
+    def object_velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        """The object's linear and angular velocity, both in the world (MuJoCo's free joint
+        gives the angular one in the body's frame)."""
+        a = self.object_dof
+        _, quat = self.object_pose()
+        return (self.data.qvel[a:a + 3].copy(),
+                so3.to_matrix(quat) @ self.data.qvel[a + 3:a + 6])
+
     def hand_contacts(self) -> list[tuple[int, int, float]]:
         """MuJoCo contacts between two hand geoms: (geom 1, geom 2, penetration m)."""
         hand = set(np.concatenate(self.finger_geoms).tolist())
@@ -340,21 +354,29 @@ class Scene:
     def finger_forces(self) -> np.ndarray:
         """(n_fingers, 3) world force each finger applies on the object, summed over its
         contacts."""
+        return self.finger_contacts()[0]
+
+    def finger_contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each finger's force on the object (n_fingers, 3, world, summed over its contacts)
+        and the mean contact normal into the object (n_fingers, 3; zero without contact)."""
         import mujoco
 
         out = np.zeros((len(self.finger_geoms), 3))
-        owner = np.full(self.model.ngeom, -1)
-        for i, g in enumerate(self.finger_geoms):
-            owner[g] = i
+        normal = np.zeros((len(self.finger_geoms), 3))
+        n = self.data.ncon
+        if n == 0:
+            return out, normal
+        geom = self.data.contact.geom[:n]
+        other = np.where(geom[:, 0] == self.object_geom, geom[:, 1], geom[:, 0])
+        owner = self.geom_finger[other]
+        frames = self.data.contact.frame[:n]
         f6 = np.zeros(6)
-        for k, c in enumerate(self.data.contact[:self.data.ncon]):
-            if self.object_geom not in (c.geom1, c.geom2):
-                continue
-            other = c.geom2 if c.geom1 == self.object_geom else c.geom1
-            if owner[other] < 0:
-                continue
-            mujoco.mj_contactForce(self.model, self.data, k, f6)
-            frame = np.asarray(c.frame).reshape(3, 3)  # rows: normal, tangents (world)
+        for k in np.flatnonzero(((geom == self.object_geom).any(axis=1)) & (owner >= 0)):
+            mujoco.mj_contactForce(self.model, self.data, int(k), f6)
+            frame = frames[k].reshape(3, 3)  # rows: normal, tangents (world)
             f = frame.T @ f6[:3]  # on geom2 from geom1, world
-            out[owner[other]] += f if c.geom2 == self.object_geom else -f
-        return out
+            sign = 1.0 if geom[k, 1] == self.object_geom else -1.0
+            out[owner[k]] += sign * f
+            normal[owner[k]] += sign * frame[0]  # MuJoCo's normal points geom1 to geom2
+        norm = np.linalg.norm(normal, axis=1, keepdims=True)
+        return out, np.divide(normal, norm, out=np.zeros_like(normal), where=norm > 0)

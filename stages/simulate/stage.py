@@ -26,6 +26,7 @@ from stages.sim.controllers import Track
 from stages.sim.impedance import ObjectImpedance
 from stages.sim import step
 from stages.sim.loop import cause, outcome, simulate
+from stages.sim.object_feedback import ObjectFeedback
 from stages.sim.squeeze import squeeze_torques
 from stages.sim.scene import Scene, SceneSettings, build_scene
 from stages.simulate import plots
@@ -118,13 +119,17 @@ def controller(scene: Scene, plan: dict[str, np.ndarray], params: dict[str, Any]
             raise StageFailed(str(err), {"status": "failed"}) from err
     tau = np.asarray(plan["joint_torque"], float)
     sq = params["track"].get("squeeze")
+    bad = None
     if sq:
         extra, bad = squeeze_torques(scene, plan, np.asarray(mu_of_contacts, float),
                                      float(sq["friction_margin"]), float(sq["normal_min"]))
-        ctl = Track.from_plan(scene, plan["t"], plan["q"], tau + extra, params["track"])
-        ctl.squeeze_infeasible = bad
-        return ctl
-    return Track.from_plan(scene, plan["t"], plan["q"], tau, params["track"])
+        tau = tau + extra
+    ctl = Track.from_plan(scene, plan["t"], plan["q"], tau, params["track"])
+    ctl.squeeze_infeasible = bad
+    fb = params["track"].get("object_feedback")
+    if fb:
+        ctl.feedback = ObjectFeedback.from_plan(plan, scene, fb, mu)
+    return ctl
 
 
 def stepped_outcome(ctl: ObjectImpedance, sim: dict[str, np.ndarray],

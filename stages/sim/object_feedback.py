@@ -1,0 +1,219 @@
+"""Object-pose feedback for the track controller: a corrective wrench on the object from its
+pose and velocity error against the plan, shared over the fingertips in contact and applied
+through their Jacobians.
+
+Joint-space PD holds the fingers on their planned paths, but nothing pulls the object back
+once a contact has slipped: an object that lags its plan by a few degrees lags it to the end.
+With the object's pose measured (a camera or a motion-capture marker on a real bench), the
+wrench
+
+    W = [K_t e_p + D_t (v_ref - v) + K_t,i int e_p;  K_r e_R + D_r (w_ref - w) + K_r,i int e_R]
+
+(e_p the position error, e_R the rotation vector of R_ref R^T, both in the world) is split
+over the fingertips that touch the object, where the plan has them on it, by the grasp map's
+least-norm inverse F = G^+ W, with G = [I ... I; [x_1 - p]x ... [x_N - p]x] at the fingertip
+centres x_i; moments are scaled by the grasp's size for the inverse, and directions the
+fingertips can hardly push (about the line through two of them) are left out rather than
+bought with huge forces. Then the corrected forces are kept inside the friction cones: a
+finger whose force (as the simulator measures it, plus F_i) would leave its narrowed cone is
+pressed towards the finger that opposes it best, an equal and opposite pair on the line
+between them (no net wrench), and if that is not enough the whole correction is scaled
+down. Each F_i enters as J_i^T F_i. The integral terms take out a steady lag (a table's
+friction the plan underestimated); they are clamped so that the integral alone never asks
+for more than the wrench limits.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from stages.geometry import so3
+
+
+#: singular values of the scaled grasp map below this fraction of the largest are dropped
+RCOND = 0.05
+
+
+@dataclass
+class ObjectFeedback:
+    t: np.ndarray  # (T,) plan frames
+    pos: np.ndarray  # (T, 3) planned object position
+    quat: np.ndarray  # (T, 4) planned object orientation (x, y, z, w)
+    active: np.ndarray  # (T, n_fingers) bool: the finger touches the object in the plan
+    K: np.ndarray  # (6,) stiffness: translation (N/m), rotation (N m/rad)
+    D: np.ndarray  # (6,) damping: N s/m, N m s/rad
+    Ki: np.ndarray  # (6,) integral gains: N/(m s), N m/(rad s)
+    wrench_max: np.ndarray  # (6,) each component of the corrective wrench clipped to this
+    mu: float = 0.5  # the narrowed friction coefficient the corrected forces keep within
+    period: float = 0.005  # s between two updates (the pose measurement's rate)
+    integral: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    _t_last: float | None = None
+    #: the last corrective wrench (world), for the record
+    last_wrench: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    _tau: np.ndarray | None = None
+    _phi: np.ndarray | None = None
+    _t_update: float = -np.inf
+
+    @classmethod
+    def from_plan(cls, plan: Mapping[str, np.ndarray], scene: Any, params: Mapping[str, Any],
+                  mu: float) -> "ObjectFeedback":
+        """Gains from ``params``: natural frequency ``omega`` (rad/s) and damping ratio ``xi``
+        of the object on its corrective spring, K = m omega^2 and D = 2 xi m omega per axis
+        (the object's mass, and its mean principal inertia for rotation), integral time
+        ``integral_time`` (s; 0 switches the integral off), the wrench limits ``force_max``
+        (N) and ``moment_max`` (N m), ``friction_margin``: the corrected fingertip forces
+        stay inside that fraction of the friction cone of ``mu``, and ``period`` (s): how
+        often the object's pose is measured and the correction updated."""
+        env = np.asarray(plan["contact_is_environment"], bool)
+        fingers = np.asarray(plan["finger_of_contact"], int)
+        c = np.asarray(plan["contact_c"]) > 0.5
+        active = np.zeros((len(plan["t"]), len(scene.hand.fingers)), bool)
+        for j in np.flatnonzero(~env):
+            active[:, fingers[j]] |= c[:, j]
+        ob = scene.object_body
+        # one rotational gain for every axis (the world's axes are not the body's principal
+        # ones): the mean principal inertia
+        m6 = np.concatenate([np.full(3, float(scene.model.body_mass[ob])),
+                             np.full(3, float(np.mean(scene.model.body_inertia[ob])))])
+        w, xi = float(params["omega"]), float(params["xi"])
+        K = m6 * w**2
+        D = 2.0 * xi * m6 * w
+        Ti = float(params["integral_time"])
+        Ki = K / Ti if Ti > 0 else np.zeros(6)
+        lim = np.array([float(params["force_max"])] * 3 + [float(params["moment_max"])] * 3)
+        return cls(np.asarray(plan["t"], float), np.asarray(plan["object_pos"], float),
+                   np.asarray(plan["object_quat"], float), active, K, D, Ki, lim,
+                   mu=float(params["friction_margin"]) * float(mu),
+                   period=float(params["period"]))
+
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+        """Planned pose, linear and angular velocity (world) at t, and the frame index."""
+        T = len(self.t)
+        k = int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, T - 2))
+        dt = self.t[k + 1] - self.t[k]
+        s = float(np.clip((t - self.t[k]) / dt, 0.0, 1.0))
+        if self._phi is None:
+            # each interval's rotation (world), once: the slerp in between is exp(s phi) q_k
+            self._phi = so3.log(so3.mul(self.quat[1:], so3.conj(self.quat[:-1])))
+        p = (1 - s) * self.pos[k] + s * self.pos[k + 1]
+        q = so3.mul(so3.exp(s * self._phi[k]), self.quat[k])
+        moving = self.t[0] <= t < self.t[-1]
+        v = (self.pos[k + 1] - self.pos[k]) / dt if moving else np.zeros(3)
+        w = self._phi[k] / dt if moving else np.zeros(3)
+        return p, q, v, w, (k if s < 0.5 else k + 1)
+
+    def wrench(self, t: float, p: np.ndarray, quat: np.ndarray, v: np.ndarray,
+               w: np.ndarray) -> tuple[np.ndarray, int]:
+        """The corrective wrench (6,) on the object (world) at time t for its pose and its
+        velocity (world), and the plan frame it refers to; the integral advances."""
+        p_ref, q_ref, v_ref, w_ref, k = self.reference(t)
+        e = np.concatenate([p_ref - p, so3.log(so3.mul(q_ref, so3.conj(quat)))])
+        de = np.concatenate([v_ref - v, w_ref - w])
+        if self._t_last is not None and t > self._t_last:
+            self.integral += e * (t - self._t_last)
+            # anti-windup: the integral alone never asks for more than the limit
+            with np.errstate(divide="ignore", invalid="ignore"):
+                cap = np.where(self.Ki > 0, self.wrench_max / self.Ki, 0.0)
+            self.integral = np.clip(self.integral, -cap, cap)
+        self._t_last = t
+        W = self.K * e + self.D * de + self.Ki * self.integral
+        self.last_wrench = np.clip(W, -self.wrench_max, self.wrench_max)
+        return self.last_wrench, k
+
+    def torques(self, t: float, scene: Any) -> np.ndarray:
+        """Coordinate torques (nq,) that apply the corrective wrench through the fingers the
+        plan has on the object at t and that touch it; recomputed once per ``period`` (the
+        rate of the pose measurement) and held in between."""
+        if self._tau is not None and t < self._t_update + self.period - 1e-9:
+            return self._tau
+        self._t_update = t
+        p, quat = scene.object_pose()
+        v, w = scene.object_velocity()
+        W, k = self.wrench(t, p, quat, v, w)
+        # only fingers that touch: a corrective force on a finger in the air moves the finger
+        f_now, n_now = scene.finger_contacts()
+        touching = np.linalg.norm(f_now, axis=1) > 1e-3
+        fingers = np.flatnonzero(self.active[k] & touching)
+        self._tau = np.zeros(scene.hand.nq)
+        if len(fingers) < 2:
+            return self._tau
+        x, J = scene.tips()
+        F = distribute(x[fingers] - p, W)
+        # kept inside the narrowed friction cones: a correction that makes a finger slip
+        # turns the object the wrong way
+        F += pinch(f_now[fingers] + F, x[fingers], n_now[fingers], self.mu,
+                   float(self.wrench_max[0]))
+        F *= cone_scale(f_now[fingers], F, n_now[fingers], self.mu)
+        self._tau = np.einsum("nij,ni->j", J[fingers], F)
+        return self._tau
+
+
+def distribute(r: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """Least-norm forces (N, 3) at the points r (N, 3, from the object's origin) whose net
+    wrench is W (6,), in units where a moment is a force at the grasp's size; directions the
+    points can hardly push (about the line through two of them) are left out rather than
+    bought with huge forces."""
+    G = np.zeros((6, 3 * len(r)))
+    for i, ri in enumerate(r):
+        G[:3, 3 * i:3 * i + 3] = np.eye(3)
+        G[3:, 3 * i:3 * i + 3] = so3.skew(ri)
+    L = max(float(np.linalg.norm(r, axis=1).mean()), 1e-3)
+    G[3:] /= L
+    return (np.linalg.pinv(G, rcond=RCOND) @ np.concatenate([W[:3], W[3:] / L])).reshape(-1, 3)
+
+
+def pinch(f: np.ndarray, x: np.ndarray, n: np.ndarray, mu: float, limit: float,
+          rounds: int = 2) -> np.ndarray:
+    """Internal forces (N, 3) that press fingers whose forces f (N, 3) lie outside the cone
+    |f_t| <= mu f_n back inside. In each round every such finger i, with what its normal
+    force lacks measured at the round's start, is pressed towards the finger j that opposes
+    it best, along the line x_i -> x_j: an equal and opposite pair on that line changes no
+    wrench on the object. When both fingers of a pair lack, both press, so the pair presses
+    harder than the least it needs: margin against the slip the correction is there to
+    prevent. Each push is at most ``limit`` (N)."""
+    out = np.zeros_like(f)
+    if len(f) < 2:
+        return out
+    for _ in range(rounds):
+        g = f + out
+        gn = np.einsum("ij,ij->i", g, n)
+        gt = np.linalg.norm(g - gn[:, None] * n, axis=1)
+        lack = gt / mu - gn
+        for i in np.flatnonzero(lack > 0):
+            u = x - x[i]
+            d = np.linalg.norm(u, axis=1)
+            d[i] = np.inf
+            u = u / d[:, None]
+            along = u @ n[i]  # how much of a push towards j is normal at i
+            along[i] = -np.inf
+            j = int(np.argmax(along))
+            if along[j] < 0.3:
+                continue
+            lam = min(lack[i] / along[j], limit)
+            out[i] += lam * u[j]
+            out[j] -= lam * u[j]
+    return out
+
+
+def cone_scale(f: np.ndarray, F: np.ndarray, n: np.ndarray, mu: float, iters: int = 10
+               ) -> float:
+    """The largest a in [0, 1] with every f_i + a F_i inside the cone |f_t| <= mu f_n about
+    the inward normal n_i (bisection; 0 if some f_i is outside already)."""
+    def inside(a: float) -> bool:
+        g = f + a * F
+        gn = np.einsum("ij,ij->i", g, n)
+        gt = np.linalg.norm(g - gn[:, None] * n, axis=1)
+        return bool(np.all(gt <= mu * gn))
+
+    if inside(1.0):
+        return 1.0
+    if not inside(0.0):
+        return 0.0
+    lo, hi = 0.0, 1.0
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if inside(mid) else (lo, mid)
+    return lo
+
