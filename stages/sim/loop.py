@@ -18,6 +18,8 @@ FINAL_POS_TOL, FINAL_ROT_TOL_DEG = 5e-3, 5.0
 MAX_POS_TOL, MAX_ROT_TOL_DEG = 15e-3, 15.0
 #: dropped: no finger touches the object for longer than this, or it is this far below plan
 DROP_TIME, DROP_DEPTH = 0.1, 20e-3
+#: a finger touches the object while it presses on it with more than this (N)
+CONTACT_FORCE_MIN = 1e-3
 #: a drive counts as saturated at this fraction of its torque limit
 SATURATION = 0.999
 
@@ -89,7 +91,7 @@ def simulate(scene: Scene, controller: Callable[[float, Scene], np.ndarray], dur
 
 def outcome(sim: dict[str, np.ndarray], plan_t: np.ndarray, plan_pos: np.ndarray,
             plan_quat: np.ndarray, tau_max: np.ndarray, hand_active: np.ndarray | None = None,
-            contact_force_min: float = 1e-3) -> dict[str, Any]:
+            contact_force_min: float = CONTACT_FORCE_MIN) -> dict[str, Any]:
     """The run against the plan (object positions (T, 3) and orientations (T, 4) at plan_t,
     linear and slerped in between). ``hand_active`` (T,): the frames where the plan has a
     finger on the object; only there does a run without finger contact count towards a

@@ -30,6 +30,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from stages.geometry import so3
+from stages.sim.loop import CONTACT_FORCE_MIN
 
 
 #: singular values of the scaled grasp map below this fraction of the largest are dropped
@@ -53,8 +54,13 @@ class ObjectFeedback:
     #: the last corrective wrench (world), for the record
     last_wrench: np.ndarray = field(default_factory=lambda: np.zeros(6))
     _tau: np.ndarray | None = None
-    _phi: np.ndarray | None = None
     _t_update: float = -np.inf
+
+    def __post_init__(self) -> None:
+        # each plan interval's rotation (world): the slerp in between is exp(s phi_k) q_k
+        self._phi = so3.log(so3.mul(self.quat[1:], so3.conj(self.quat[:-1])))
+        # anti-windup: the integral alone never asks for more than the limit
+        self._cap = np.divide(self.wrench_max, self.Ki, out=np.zeros(6), where=self.Ki > 0)
 
     @classmethod
     def from_plan(cls, plan: Mapping[str, np.ndarray], scene: Any, params: Mapping[str, Any],
@@ -94,9 +100,6 @@ class ObjectFeedback:
         k = int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, T - 2))
         dt = self.t[k + 1] - self.t[k]
         s = float(np.clip((t - self.t[k]) / dt, 0.0, 1.0))
-        if self._phi is None:
-            # each interval's rotation (world), once: the slerp in between is exp(s phi) q_k
-            self._phi = so3.log(so3.mul(self.quat[1:], so3.conj(self.quat[:-1])))
         p = (1 - s) * self.pos[k] + s * self.pos[k + 1]
         q = so3.mul(so3.exp(s * self._phi[k]), self.quat[k])
         moving = self.t[0] <= t < self.t[-1]
@@ -113,10 +116,7 @@ class ObjectFeedback:
         de = np.concatenate([v_ref - v, w_ref - w])
         if self._t_last is not None and t > self._t_last:
             self.integral += e * (t - self._t_last)
-            # anti-windup: the integral alone never asks for more than the limit
-            with np.errstate(divide="ignore", invalid="ignore"):
-                cap = np.where(self.Ki > 0, self.wrench_max / self.Ki, 0.0)
-            self.integral = np.clip(self.integral, -cap, cap)
+            self.integral = np.clip(self.integral, -self._cap, self._cap)
         self._t_last = t
         W = self.K * e + self.D * de + self.Ki * self.integral
         self.last_wrench = np.clip(W, -self.wrench_max, self.wrench_max)
@@ -134,7 +134,7 @@ class ObjectFeedback:
         W, k = self.wrench(t, p, quat, v, w)
         # only fingers that touch: a corrective force on a finger in the air moves the finger
         f_now, n_now = scene.finger_contacts()
-        touching = np.linalg.norm(f_now, axis=1) > 1e-3
+        touching = np.linalg.norm(f_now, axis=1) > CONTACT_FORCE_MIN
         fingers = np.flatnonzero(self.active[k] & touching)
         self._tau = np.zeros(scene.hand.nq)
         if len(fingers) < 2:
