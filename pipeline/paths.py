@@ -1,10 +1,11 @@
-"""Where things are: the repository's conf directory, outputs, user files."""
+"""Where things are: the package's conf directory (installed with it), outputs, user files."""
 from __future__ import annotations
 
 from pathlib import Path
 
+#: the checkout (or the site-packages folder the package is installed in)
 REPO = Path(__file__).resolve().parent.parent
-CONF_DIR = REPO / "conf"
+CONF_DIR = Path(__file__).resolve().parent / "conf"
 MESH_DIR = CONF_DIR / "object" / "meshes"
 
 
