@@ -1,6 +1,7 @@
 """The Hydra application: ``python -m pipeline [overrides]``."""
 from __future__ import annotations
 
+import logging
 import sys
 from typing import Any, Sequence
 
@@ -13,6 +14,8 @@ from pipeline import schema  # noqa: F401  (registers the structured config)
 from pipeline.errors import ConfigError, OutputError
 from pipeline.paths import CONF_DIR
 from pipeline.runner import prepare, run_pipeline
+
+log = logging.getLogger(__name__)
 
 #: config groups whose options are files under conf/<group>/
 GROUPS = ("task", "object", "hand", "stage", "profile", "pipeline")
@@ -29,6 +32,22 @@ def _multirun() -> bool:
         return False
 
 
+def _job_log() -> Any:
+    """In a multirun, the job's lines also go to Hydra's job log in its job folder
+    (``multirun/<stamp>/<num>/<job name>.log``); elsewhere nothing more."""
+    from contextlib import nullcontext
+    from pathlib import Path
+
+    from pipeline import logs
+
+    if not _multirun():
+        return nullcontext()
+    hc = HydraConfig.get()
+    folder = Path(hc.runtime.output_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    return logs.to_file(folder / f"{hc.job.name}.log")
+
+
 def task_function(cfg: DictConfig) -> dict[str, Any]:
     try:
         prepared = prepare(cfg)
@@ -37,8 +56,9 @@ def task_function(cfg: DictConfig) -> dict[str, Any]:
             raise
         print(exc.line(), file=sys.stderr)
         sys.exit(2)
-    result = run_pipeline(cfg, prepared)
-    print(f"run directory: {result.run_dir}", flush=True)
+    with _job_log():
+        result = run_pipeline(cfg, prepared)
+        log.info(f"run directory: {result.run_dir}")
     summary = {"run_dir": str(result.run_dir), "ok": result.ok,
                "stages": {n: {"state": r.state, "key": r.key, "status": r.status}
                           for n, r in result.records.items()}}
@@ -161,19 +181,28 @@ def _plain_run(args: Sequence[str]) -> bool:
 
 def compose_config(args: Sequence[str], config_name: str = "config") -> DictConfig:
     """Compose the config as Hydra's app would, from the same files and overrides, after
-    checking that no file or override names code (:mod:`pipeline.guard`)."""
+    checking that no file or override names code (:mod:`pipeline.guard`).
+
+    The project's configs are composed in a Hydra context of their own; a context someone
+    else initialised (a notebook's ``initialize``, a Hydra app of theirs, our own app's) is
+    set aside meanwhile and restored after."""
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
     from pipeline import guard
 
     guard.check_overrides(args)
-    if GlobalHydra.instance().is_initialized():  # inside a Hydra app or a notebook's context
-        guard.check_sources(config_name, args)
-        return compose(config_name, overrides=list(args))
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        guard.check_sources(config_name, args)
-        return compose(config_name, overrides=list(args))
+    gh = GlobalHydra.instance()
+    outer = gh.hydra if gh.is_initialized() else None
+    gh.clear()
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            guard.check_sources(config_name, args)
+            return compose(config_name, overrides=list(args))
+    finally:
+        if outer is not None:  # the context manager swapped the singleton: ask for it anew
+            GlobalHydra.instance().clear()
+            GlobalHydra.instance().initialize(outer)
 
 
 def run_plain(args: Sequence[str]) -> int:
@@ -192,7 +221,7 @@ def run_plain(args: Sequence[str]) -> int:
     except OutputError as exc:
         print(exc.line(), file=sys.stderr)
         return 1
-    print(f"run directory: {result.run_dir}", flush=True)
+    log.info(f"run directory: {result.run_dir}")
     if not result.ok:
         failed = [f"{n} ({r.reason})" for n, r in result.records.items() if r.state == "failed"]
         print("failed: " + "; ".join(failed), file=sys.stderr)
@@ -284,8 +313,11 @@ def main() -> None:
     """Plain overrides run directly on the composed config (one composition, nothing written
     before validation); flags (``-m``, ``--cfg``, ``--help``, ...) go through Hydra's app,
     after :func:`precheck`."""
+    from pipeline import logs
+
     args = sys.argv[1:]
     if _plain_run(args):
+        logs.console()  # Hydra's app configures logging itself (hydra/job_logging)
         sys.exit(run_plain(args))
     code = precheck(args)
     if code:

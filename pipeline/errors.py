@@ -25,6 +25,13 @@ class ConfigError(Exception):
         got = "" if self.got is None else f" (got {self.got!r})"
         return f"config error: {self.key}: {self.allowed}{got}"
 
+    @classmethod
+    def from_line(cls, line: str) -> "ConfigError":
+        """The error a one-line message (``config error: <key>: <what>``) describes."""
+        body = line.removeprefix("config error: ")
+        key, sep, rest = body.partition(": ")
+        return cls(key, rest) if sep and " " not in key else cls("config", body)
+
 
 class OutputError(Exception):
     """A file or directory the run must write cannot be written (missing, not a directory,

@@ -40,15 +40,21 @@ def catalogue() -> list[str]:
 
 
 def run_task(task: str, overrides: Sequence[str]) -> dict[str, Any]:
-    """Runs on a worker: compose the task under profile=ci and run the DAG."""
+    """Runs on a worker: compose the task under profile=ci and run the DAG; its lines (the
+    project's log records and anything printed) are the result's ``log``."""
+    from pipeline import logs
+
+    t0 = time.perf_counter()
+    with logs.captured() as buf:
+        return _run_task(task, overrides, buf, t0)
+
+
+def _run_task(task: str, overrides: Sequence[str], buf: Any, t0: float) -> dict[str, Any]:
     import contextlib
-    import io
 
     from pipeline.app import compose_config, explain
     from pipeline.runner import prepare, run_pipeline
 
-    buf = io.StringIO()
-    t0 = time.perf_counter()
     try:
         with contextlib.redirect_stdout(buf):
             cfg = compose_config([f"task={task}", "profile=ci", "progress=false", *overrides])

@@ -4,6 +4,7 @@ from __future__ import annotations
 import errno
 import importlib
 import json
+import logging
 import os
 import shutil
 import sys
@@ -23,6 +24,8 @@ from pipeline.cache import Cache, Entry
 from pipeline.dag import Dag, Stage, check_target
 from pipeline.errors import ConfigError, OutputError, StageFailed
 from pipeline.validate import validate
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -47,8 +50,12 @@ class StageContext:
     def path(self, name: str) -> Path:
         return self.out / name
 
+    @property
+    def logger(self) -> logging.Logger:
+        return logging.getLogger(f"stages.{self.name}")
+
     def log(self, msg: str) -> None:
-        print(f"  [{self.name}] {msg}", flush=True)
+        self.logger.info(f"  [{self.name}] {msg}")
 
 
 @dataclass
@@ -116,8 +123,7 @@ def _print_line(rec: StageRecord, stage: Stage) -> None:
     extra = rec.reason if rec.state in ("failed", "skipped") else _summary(stage, rec.metrics)
     if rec.status == "short":
         extra = f"{rec.metrics.get('reason', '')}; {extra}"
-    print(f"{rec.name:<15} {rec.state:<9} {rec.seconds:8.2f} s  {rec.status:<13} {extra}",
-          flush=True)
+    log.info(f"{rec.name:<15} {rec.state:<9} {rec.seconds:8.2f} s  {rec.status:<13} {extra}")
 
 
 def run_validators(cfg: DictConfig, names: list[str]) -> None:
@@ -294,14 +300,14 @@ def _run_pipeline(cfg: DictConfig, prepared: tuple | None, held: ExitStack) -> R
             entry, note = None, None
             reason = OutputError.from_os(exc, str(cache.root)).line()
         if note:
-            print(note, flush=True)
+            log.warning(note)
         if entry is None and not reason:
             try:
                 with cache.lock(key):
                     if name not in force:
                         entry, note = cache.load(name, key)  # computed meanwhile by another
                         if note:
-                            print(note, flush=True)
+                            log.warning(note)
                     if entry is None:
                         state = "computed"
                         entry, reason = _compute_entry(stage, key, key_inputs, container,

@@ -98,7 +98,7 @@ def test_flipped_bytes_are_detected_and_recomputed(outputs, tmp_path):
     target.write_bytes(bytes(data))
     res = run_pipeline_cli(outputs, env=env)
     assert res.returncode == 0, res.stderr
-    assert "corrupt" in res.stdout
+    assert "WARNING: cache entry" in res.stderr and "corrupt" in res.stderr
     assert stage_states(res.stdout) == {"a": "cached", "b": "computed", "c": "cached"}
     assert (entry / "b.txt").read_text() == "b = 3.0\n"
 

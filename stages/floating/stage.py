@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from pipeline.errors import StageFailed
+from pipeline.progress import Iterations
 from stages.contact.build import build_model
 from stages.contact.postprocess import postprocess
 from stages.contact.problem import FloatingState
@@ -33,7 +34,7 @@ def run(ctx: Any) -> dict[str, Any]:
     env = np.asarray(task.get("environment_contacts") or [], dtype=float).reshape(-1, 3)
     x0 = initial_guess(model, goals, contacts, env, float(params["squeeze"]))
 
-    bar = _Progress(ctx)
+    bar = Iterations(ctx.log, bar=ctx.progress)
     cont = solve(model, x0, params, int(ctx.cfg.seed),
                  float(budget.get("iteration_scale", 1.0)), progress=bar.update)
     bar.close()
@@ -90,32 +91,3 @@ def run(ctx: Any) -> dict[str, Any]:
         raise StageFailed("plan invalid: " + "; ".join(why), metrics)
     metrics["status"] = "ok"
     return metrics
-
-
-class _Progress:
-    """A progress bar over LM iterations on a terminal; a line per step otherwise."""
-
-    def __init__(self, ctx: Any) -> None:
-        self.ctx = ctx
-        self.bar = None
-        self.task = None
-        self.last_label = None
-
-    def update(self, label: str, it: int, total: int, cost: float, costs: dict) -> None:
-        if not self.ctx.progress:
-            return
-        if self.bar is None:
-            from rich.progress import Progress
-
-            self.bar = Progress(transient=True)
-            self.bar.start()
-        if label != self.last_label:
-            self.task = self.bar.add_task(label, total=total)
-            self.last_label = label
-        top = sorted(costs.items(), key=lambda kv: -kv[1])[:3]
-        desc = f"{label} it {it} cost {cost:.3e} " + " ".join(f"{k}={v:.1e}" for k, v in top)
-        self.bar.update(self.task, completed=it, description=desc)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.stop()

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from pipeline.errors import StageFailed
+from pipeline.progress import counter
 from stages.geometry import so3
 from stages.hands.export import write as write_hand
 from stages.hands.kinematics import hand_fk
@@ -66,9 +67,15 @@ def run(ctx: Any) -> dict[str, Any]:
     palm_radius = float(task["base"]["radius"])
     g = float(np.linalg.norm(meta["gravity"]))
     force_scale = max(meta["mass"] * g, float(np.abs(P.forces).max()), 1e-3)
-    best, attempts = design_loop(P, shape, task.get("table"), params, palm_radius, force_scale,
-                                 int(ctx.cfg.seed), float(budget["iteration_scale"]),
-                                 mapper=_mapper(), log=ctx.log)
+    rounds = int(params["max_joints"]) - int(params["start_joints"]) + 1
+    with counter("synthesis rounds", rounds + 1, enabled=ctx.progress) as advance:
+        def log(msg: str) -> None:  # each round's line, and a step of the bar on a terminal
+            ctx.log(msg)
+            advance()
+
+        best, attempts = design_loop(P, shape, task.get("table"), params, palm_radius,
+                                     force_scale, int(ctx.cfg.seed),
+                                     float(budget["iteration_scale"]), mapper=_mapper(), log=log)
     hand = to_hand(best, palm_radius, float(params["density"]), float(params["v_max"]),
                    float(params["a_max"]))
     q = keyframe_q(best)

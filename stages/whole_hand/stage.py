@@ -18,6 +18,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from pipeline.errors import StageFailed
+from pipeline.progress import Iterations
 from stages.contact.build import build_model
 from stages.contact.postprocess import postprocess
 from stages.contact.validity import check, force_bound, torque_bound
@@ -84,15 +85,18 @@ def run(ctx: Any) -> dict[str, Any]:
     xf, q0, u0 = initial_q(model, xf, keys["keyframe_index"], keys["q"], int(ctx.cfg.seed))
     x0 = model.join(xf, q0, u0)
     its = max(1, int(round(float(params["iterations"]) * float(budget["iteration_scale"]))))
-    res = solve(model, x0, params, its, progress=None)
+    bar = Iterations(ctx.log, bar=ctx.progress, every=25)
+    res = solve(model, x0, params, its, progress=bar.update)
     post, x, s, figures, series, ok, why = finish(model, fm, res.x, goals)
     if not ok and res.status == "stalled" and res.iterations < its:
         # stalled short of a valid plan: the rest of the budget, without the stall rule
         more = solve(model, res.x, {**params, "solver": {**params["solver"], "stall_window": 0}},
-                     its - res.iterations, progress=None)
+                     its - res.iterations,
+                     progress=lambda _, *a: bar.update("whole hand, without the stall rule", *a))
         res = replace(more, iterations=res.iterations + more.iterations,
                       history=res.history + more.history[1:])
         post, x, s, figures, series, ok, why = finish(model, fm, res.x, goals)
+    bar.close()
     fs = s.floating
     _, q, u = model.split(x)
     tips = np.stack([ck.p for ck in s.contacts], axis=1)
