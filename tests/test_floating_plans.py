@@ -11,7 +11,7 @@ import pytest
 from pipeline.app import compose_config
 from pipeline.runner import prepare, run_pipeline
 from stages.geometry.shapes import make_shape
-from stages.viz.scene import read_messages
+from tests.mcap_check import read_messages, validate_mcap
 from tests.physics import assert_plan_physics, floating_executability
 
 pytestmark = pytest.mark.slow
@@ -58,9 +58,11 @@ def test_scene_reads_back_one_message_per_frame(outputs):
     msgs = read_messages(entry / "scene.mcap")
     with np.load(entry / "artifact.npz", allow_pickle=False) as z:
         T = len(z["t"])
-    assert len(msgs) == T
-    assert {m[0] for m in msgs} == {"foxglove.SceneUpdate"}
-    ids = {e["id"] for e in msgs[0][2]["entities"]}
+    scenes = [m for name, _, m in msgs if name == "foxglove.SceneUpdate"]
+    assert len(scenes) == T
+    assert {m[0] for m in msgs} == {"foxglove.SceneUpdate", "foxglove.FrameTransforms"}
+    assert validate_mcap(entry / "scene.mcap").topics == {"/scene": T, "/tf": T}
+    ids = {e["id"] for e in scenes[0]["entities"]}
     assert {"object", "contacts"} <= ids
     for png in ("object_path.png", "contact_forces.png", "contact_schedule.png"):
         assert (entry / png).stat().st_size > 1000

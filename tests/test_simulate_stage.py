@@ -12,7 +12,7 @@ import pytest
 
 from pipeline.app import compose_config
 from pipeline.runner import prepare, run_pipeline
-from stages.viz.scene import read_messages
+from tests.mcap_check import validate_mcap
 
 pytestmark = pytest.mark.slow
 
@@ -63,5 +63,5 @@ def test_simulated_run_follows_the_plan_and_says_so_in_its_artifacts(catalogue_o
     assert model.nu == sim["q"].shape[1]
     assert model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
     assert (entry / "tracking.png").stat().st_size > 10_000
-    topics = {topic for _, topic, _ in read_messages(entry / "scene.mcap")}
-    assert {"/scene", "/tf", "/joint_states"} <= topics
+    topics = validate_mcap(entry / "scene.mcap").topics
+    assert set(topics) == {"/scene", "/tf", "/joint_states"}

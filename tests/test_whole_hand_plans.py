@@ -24,7 +24,7 @@ from stages.geometry.shapes import make_shape
 from stages.hands import collision as col
 from stages.hands.kinematics import finger_fk, point_jacobian, tip_point
 from stages.hands.morphology import Hand
-from stages.viz.scene import read_messages
+from tests.mcap_check import read_messages, validate_mcap
 from tests.physics import assert_plan_physics, whole_hand_executability
 
 pytestmark = pytest.mark.slow
@@ -166,10 +166,14 @@ def test_scene_has_link_frames_and_force_arrows(catalogue_outputs):
     entry = Path(result.records["whole_hand"].path)
     msgs = read_messages(entry / "scene.mcap")
     kinds = {m[0] for m in msgs}
-    assert kinds == {"foxglove.SceneUpdate", "foxglove.FrameTransforms"}
+    assert kinds == {"foxglove.SceneUpdate", "foxglove.FrameTransforms", "foxglove.JointStates"}
     tf = [m[2] for m in msgs if m[0] == "foxglove.FrameTransforms"]
     scenes = [m[2] for m in msgs if m[0] == "foxglove.SceneUpdate"]
-    assert len(tf) == len(scenes) == len(np.load(entry / "artifact.npz")["t"])
+    T = len(np.load(entry / "artifact.npz")["t"])
+    assert len(tf) == len(scenes) == T
+    # the official schemas, and the URDF's tree (the entry's hand.urdf)
+    assert validate_mcap(entry / "scene.mcap").topics == {"/scene": T, "/tf": T,
+                                                          "/joint_states": T}
     children = {x["child_frame_id"] for x in tf[0]["transforms"]}
     links = {e["frame_id"] for e in scenes[0]["entities"]} - {"world"}
     assert links and links <= children

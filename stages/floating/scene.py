@@ -1,4 +1,5 @@
-"""The floating plan as a Foxglove scene: the object, its contacts and force arrows."""
+"""The floating plan as a Foxglove scene: the object (its surface in the ``object`` frame, which
+``/tf`` moves), its contacts and force arrows, the commanded path and the table."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -18,8 +19,9 @@ def write_scene(path: Path, model: FloatingModel, s: FloatingState, t: np.ndarra
     path_pts = goals["goal_pos"]
     with fx.SceneWriter(path) as w:
         for k in range(model.T):
-            ents = [fx.entity("object", t[k], triangles=[
-                fx.triangles(verts, faces, s.p[k], s.q[k], (0.8, 0.6, 0.3, 0.8))])]
+            w.transforms(t[k], [fx.transform(t[k], "world", "object", s.p[k], s.q[k])])
+            ents = [fx.entity("object", t[k], frame_id="object", triangles=[
+                fx.triangles(verts, faces, (0.8, 0.6, 0.3, 0.8))])]
             spheres, arrows = [], []
             for j in range(model.N):
                 on = s.c[k, j] > 0.5

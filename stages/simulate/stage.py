@@ -94,7 +94,7 @@ def run(ctx: Any) -> dict[str, Any]:
                 sim["object_pos"][k], sim["object_quat"][k], tips, sim["finger_force"][k],
                 np.ones(tips.shape[:2]), base_p, base_q,
                 0.5 * obj.shape.bounding_radius() / max(fmax, 1e-9),
-                joints=(coordinate_names(hand), sim["qd"][k], sim["tau"][k]))
+                qd=sim["qd"][k], tau=sim["tau"][k])
     metrics: dict[str, Any] = {"controller": params["controller"], **res,
                                **controller_metrics(ctl, sim),
                                "rest_hand_contacts": rest_contacts,

@@ -122,7 +122,8 @@ def run(ctx: Any) -> dict[str, Any]:
     plots.rolling_check(ctx.path("rolling.png"), t, q, series["q_rolled"], hand, title)
     fmax = float(np.abs(fs.f).max(initial=0.0))
     write_scene(ctx.path("scene.mcap"), hand, q, t, fm.shape, fs.p, fs.q, fs.w, fs.f, fs.c,
-                base_p, base_q, 0.5 * fm.shape.bounding_radius() / max(fmax, 1e-9))
+                base_p, base_q, 0.5 * fm.shape.bounding_radius() / max(fmax, 1e-9),
+                qd=np.gradient(q, t, axis=0), tau=tau)
     metrics: dict[str, Any] = {
         "iterations": res.iterations, "solver_status": res.status, "cost": float(res.cost),
         "frames": fm.T, "contacts": fm.N, "joints_total": hand.nq,
