@@ -9,6 +9,7 @@ import pytest
 
 from pipeline.regress import compare
 from tests.conftest import REPO
+from tests.mcap_check import validate_mcap
 
 
 def test_compare_flags_out_of_tolerance_missing_and_flipped_metrics():
@@ -43,6 +44,24 @@ def test_catalogue_regression_passes(catalogue_outputs):
     print(res.stdout[-5000:])
     assert res.returncode == 0, res.stdout[-5000:] + res.stderr[-3000:]
     assert " 0 failed" in res.stdout
+
+
+@pytest.mark.slow
+def test_every_catalogue_replay_follows_the_official_schemas(catalogue_outputs):
+    """Every MCAP the regression wrote (it runs just before, into the same outputs): each
+    message against Foxglove's official schemas, each hand's /tf tree against its URDF. Run
+    alone, one task fills the outputs first, so the walk is never over no file."""
+    if not any(catalogue_outputs.rglob("*.mcap")):
+        res = subprocess.run([sys.executable, "-m", "pipeline", "task=sphere_translate",
+                              "profile=ci", f"paths.outputs={catalogue_outputs}"], cwd=REPO,
+                             capture_output=True, text=True, timeout=600)
+        assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    # the run directories link to the cache's entries: each file once
+    paths = sorted({p.resolve() for p in catalogue_outputs.rglob("*.mcap")})
+    reports = [validate_mcap(p) for p in paths]
+    hands = [r for r in reports if "/joint_states" in r.topics]
+    print(f"{len(reports)} replays valid, {len(hands)} with a hand's URDF tree")
+    assert hands and all(r.depth >= 3 for r in hands)
 
 
 def test_the_longest_tasks_start_first(tmp_path):
