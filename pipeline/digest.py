@@ -142,3 +142,37 @@ def library_versions(names: tuple[str, ...]) -> dict[str, str]:
 
 def library_majors(names: tuple[str, ...]) -> dict[str, str]:
     return {n: (_major(v) if v != "absent" else v) for n, v in library_versions(names).items()}
+
+
+def file_digests(cls: type, value: Any, key: str = "") -> dict[str, str]:
+    """The sha256 of every file the config names through a schema field marked ``file``
+    (an object's mesh), by dotted key: a file's contents, not only its name, decide what is
+    computed from it. Fields of nested dataclasses are followed; a file that cannot be read
+    digests as its error, so the key still changes when the file does."""
+    import dataclasses
+    import typing
+
+    from pipeline.paths import resolve_file
+
+    out: dict[str, str] = {}
+    if not (dataclasses.is_dataclass(cls) and isinstance(value, dict)):
+        return out
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        if f.name not in value:
+            continue
+        sub = f"{key}.{f.name}" if key else f.name
+        item = value[f.name]
+        if f.metadata.get("file") and isinstance(item, str):
+            path = resolve_file(item)
+            try:
+                out[sub] = file_sha256(path) if path is not None else "missing"
+            except OSError as exc:
+                out[sub] = f"unreadable: {exc.strerror}"
+            continue
+        tp = hints.get(f.name)
+        args = [a for a in typing.get_args(tp) if a is not type(None)] if tp else []
+        inner = args[0] if typing.get_origin(tp) is typing.Union and len(args) == 1 else tp
+        if dataclasses.is_dataclass(inner):
+            out.update(file_digests(inner, item, sub))
+    return out

@@ -18,7 +18,7 @@ from typing import Any, Callable
 
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline import digest
+from pipeline import digest, schema
 from pipeline.artifacts import read_json, save_arrays, write_json
 from pipeline.cache import Cache, Entry
 from pipeline.dag import Dag, Stage, check_target
@@ -107,6 +107,10 @@ def stage_key(stage: Stage, container: dict, upstream: dict[str, str],
         "upstream": upstream,
         "libraries": digest.library_majors(libraries),
     }
+    files = {k: v for k, v in digest.file_digests(schema.Config, container).items()
+             if any(k == p or k.startswith(p + ".") for p in stage.reads)}
+    if files:  # only where a read node names a file: every other key stays as it was
+        inputs["files"] = files
     return digest.sha256(digest.canonical_json(inputs)), inputs
 
 
