@@ -9,6 +9,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
+from pipeline import objective
 from pipeline import schema  # noqa: F401  (registers the structured config)
 from pipeline.errors import ConfigError, OutputError
 from pipeline.paths import CONF_DIR
@@ -29,26 +30,51 @@ def _multirun() -> bool:
         return False
 
 
-def task_function(cfg: DictConfig) -> dict[str, Any]:
+def _sweeper() -> Any:
+    """The multirun's sweeper config (``hydra.sweeper``), or None outside a multirun."""
+    try:
+        return HydraConfig.get().sweeper
+    except ValueError:
+        return None
+
+
+def optimising(sweeper: Any) -> bool:
+    """Whether a sweeper reads the task function's value (any but Hydra's basic sweeper)."""
+    return sweeper is not None and "BasicSweeper" not in str(sweeper.get("_target_", ""))
+
+
+def task_function(cfg: DictConfig) -> float:
+    """One job: returns its objective (:mod:`pipeline.objective`), which an optimising
+    sweeper minimises or maximises. A failed run raises in a basic multirun (the launcher
+    reports it); under an optimising sweeper it returns the worst value instead, so one bad
+    design does not end the study."""
+    multirun = _multirun()
+    sweeper = _sweeper() if multirun else None
+    optimise = optimising(sweeper)
     try:
         prepared = prepare(cfg)
+        name = objective.resolve(prepared[0], list(prepared[1].stages), prepared[2],
+                                 required=optimise)
     except ConfigError as exc:
-        if _multirun():
+        if multirun:
             raise
         print(exc.line(), file=sys.stderr)
         sys.exit(2)
     result = run_pipeline(cfg, prepared)
     print(f"run directory: {result.run_dir}", flush=True)
-    summary = {"run_dir": str(result.run_dir), "ok": result.ok,
-               "stages": {n: {"state": r.state, "key": r.key, "status": r.status}
-                          for n, r in result.records.items()}}
+    value, why = objective.value(result.metrics(),
+                                 {n: r.state for n, r in result.records.items()}, name,
+                                 objective.maximizing(sweeper))
+    if name is not None:
+        print(objective.line(name, value, why), flush=True)
     if not result.ok:
         failed = [f"{n} ({r.reason})" for n, r in result.records.items() if r.state == "failed"]
-        if _multirun():
+        if multirun and not optimise:
             raise PipelineFailed("failed: " + "; ".join(failed))
-        print("failed: " + "; ".join(failed), file=sys.stderr)
-        sys.exit(1)
-    return summary
+        print("failed: " + "; ".join(failed), file=sys.stderr, flush=True)
+        if not multirun:
+            sys.exit(1)
+    return value
 
 
 hydra_main = hydra.main(version_base="1.3", config_path=str(CONF_DIR),
@@ -193,6 +219,11 @@ def run_plain(args: Sequence[str]) -> int:
         print(exc.line(), file=sys.stderr)
         return 1
     print(f"run directory: {result.run_dir}", flush=True)
+    name = objective.resolve(prepared[0], list(prepared[1].stages), prepared[2])
+    if name is not None:
+        print(objective.line(name, *objective.value(
+            result.metrics(), {n: r.state for n, r in result.records.items()}, name)),
+            flush=True)
     if not result.ok:
         failed = [f"{n} ({r.reason})" for n, r in result.records.items() if r.state == "failed"]
         print("failed: " + "; ".join(failed), file=sys.stderr)
@@ -255,19 +286,18 @@ def precheck(args: Sequence[str]) -> int:
         if not ns.multirun:
             compose_config(overrides, name)
             return 0
-        sweeper = [o for o in overrides if o.split("=", 1)[0].lstrip("+") == "hydra/sweeper"]
-        jobs = [overrides] if sweeper else sweep_jobs(overrides)
+        sweeper = [o.split("=", 1)[1].strip() for o in overrides
+                   if o.split("=", 1)[0].lstrip("+") == "hydra/sweeper"]
+        if sweeper and sweeper[-1] != "basic":
+            check_optimising_sweep(overrides, name)
+            return 0
+        jobs = sweep_jobs(overrides)
     except Exception as exc:
         print(explain(exc, overrides), file=sys.stderr)
         return 2
     bad = []
     for i, job in enumerate(jobs):
         try:
-            if sweeper:  # another sweeper's jobs are not known before it runs
-                from pipeline import guard
-
-                guard.check_overrides(job)
-                continue
             prepare(compose_config(job, name))
         except Exception as exc:
             own = [o for o in job if not o.startswith("hydra")]
@@ -278,6 +308,40 @@ def precheck(args: Sequence[str]) -> int:
         print(f"{len(bad)} of {len(jobs)} jobs are invalid; none was launched", file=sys.stderr)
         return 2
     return 0
+
+
+def check_optimising_sweep(overrides: Sequence[str], config_name: str = "config") -> None:
+    """An optimising sweeper's jobs are not known before it runs: what is fixed is checked
+    instead. The command line names no code (:mod:`pipeline.guard`); the config without the
+    swept values (each swept key at its default) composes and validates, with an objective
+    whose stage the run selects; and every swept key exists. Raises what :func:`explain`
+    turns into one line."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from omegaconf import OmegaConf
+
+    from pipeline import guard
+    from pipeline.validate import did_you_mean
+
+    guard.check_overrides(overrides)
+    parsed = OverridesParser.create().parse_overrides(list(overrides))
+    fixed, swept = [], []
+    for ov in parsed:
+        key = ov.key_or_group
+        if key.startswith("hydra.sweeper.params."):
+            swept.append((key, key[len("hydra.sweeper.params."):]))
+        elif ov.is_sweep_override():
+            swept.append((key, key))
+        elif not ov.is_hydra_override() or key == "hydra.searchpath":
+            fixed.append(ov.input_line)
+    cfg = compose_config(fixed, config_name)
+    container, dag, selected, _ = prepare(cfg)
+    objective.resolve(container, list(dag.stages), selected, required=True)
+    for where, key in swept:
+        parent, _, leaf = key.rpartition(".")
+        node = OmegaConf.select(cfg, parent) if parent else cfg
+        if not (hasattr(node, "keys") and leaf in node.keys()):
+            options = [str(k) for k in node.keys()] if hasattr(node, "keys") else []
+            raise ConfigError(where, f"unknown key {key!r}{did_you_mean(leaf, options)}")
 
 
 def main() -> None:

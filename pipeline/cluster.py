@@ -201,6 +201,16 @@ def _local_cluster(n_workers: int, threads_per_worker: int, host: str, dashboard
                        security=security, silence_logs=logging.WARNING)
 
 
+def _announce_dashboard(client: Any) -> None:
+    """The dashboard's address on stdout (not only the log, which a sweep's Hydra logging may
+    not show): the user opens it while the sweep runs."""
+    import importlib.util
+
+    note = ("" if importlib.util.find_spec("bokeh")
+            else " (bokeh is not installed, so the page shows only a notice)")
+    print(f"Dask dashboard: {client.dashboard_link}{note}", flush=True)
+
+
 @contextmanager
 def dask_client(address: str | None = None, n_workers: int = 2, threads_per_worker: int = 1,
                 host: str = "127.0.0.1", dashboard_address: str | None = None,
@@ -210,8 +220,9 @@ def dask_client(address: str | None = None, n_workers: int = 2, threads_per_work
                 tls_client_key: str | None = None,
                 require_encryption: bool | None = None) -> Iterator[Any]:
     """A Client of an existing scheduler (``address`` or ``scheduler_file``) or of a local
-    cluster that lives as long as the context. ``dashboard`` and ``dashboard_address`` apply
-    to the local cluster, the TLS options and ``connect_timeout`` to an existing scheduler.
+    cluster that lives as long as the context. ``dashboard_address`` applies to the local
+    cluster, the TLS options and ``connect_timeout`` to an existing scheduler; ``dashboard``
+    starts the local cluster's dashboard, and for either prints its address.
     Raises ClusterError (one line) when the scheduler cannot be reached."""
     import distributed  # noqa: F401  (its first import sets its loggers' levels)
 
@@ -228,6 +239,8 @@ def dask_client(address: str | None = None, n_workers: int = 2, threads_per_work
             raise ClusterError(f"cannot connect to the Dask scheduler at {address}: tls:// "
                                "needs tls_ca_file, tls_client_cert and tls_client_key")
         client = connect(address, connect_timeout, security)
+        if dashboard:
+            _announce_dashboard(client)
         try:
             yield client
         finally:
@@ -240,11 +253,7 @@ def dask_client(address: str | None = None, n_workers: int = 2, threads_per_work
 
         client = Client(cluster)
         if dashboard:
-            import importlib.util
-
-            note = ("" if importlib.util.find_spec("bokeh")
-                    else " (bokeh is not installed, so the page shows only a notice)")
-            log.info(f"Dask dashboard: {cluster.dashboard_link}{note}")
+            _announce_dashboard(client)
         try:
             yield client
         finally:

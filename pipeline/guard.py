@@ -13,7 +13,9 @@ from ``hydra.launcher``/``hydra.sweeper``; the pipeline imports what ``_target_`
 - no config file and no override may set a ``_target_`` anywhere but
   ``pipeline.stages.<stage>._target_`` (which :func:`pipeline.dag.check_target` confines to
   the allowed packages);
-- no override may set ``hydra.callbacks`` (choose a callbacks group option instead).
+- no override may set ``hydra.callbacks`` (choose a callbacks group option instead), nor a
+  sweeper option that names a callable (the Optuna sweeper's ``custom_search_space``, which
+  it instantiates).
 
 Everything here runs before Hydra composes the run's config for real, so nothing a config
 file names is ever instantiated.
@@ -27,6 +29,8 @@ from pipeline.errors import ConfigError
 
 #: the one place a ``_target_`` may appear: a DAG stage's callable
 DAG_TARGET = re.compile(r"pipeline\.stages\.[^.]+\._target_")
+#: sweeper options whose value is a dotted path the sweeper imports and calls
+CODE_KEYS = ("hydra.sweeper.custom_search_space",)
 WHY_HYDRA = ("a config file may not set hydra.* or select a hydra/ option (the launcher, "
              "sweeper and callbacks come only from the project's conf/hydra choices and the "
              "command line's hydra/<group>=<option>)")
@@ -45,6 +49,15 @@ def _targets(node: Any, prefix: str) -> Iterable[str]:
             yield from _targets(v, f"{prefix}[{i}]")
 
 
+def _has(node: Any, dotted: str) -> bool:
+    """Whether a plain container holds the dotted path."""
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return False
+        node = node[part]
+    return True
+
+
 def check_overrides(overrides: Sequence[str]) -> None:
     """The command line's overrides set no callable and no callback."""
     from hydra.core.override_parser.overrides_parser import OverridesParser
@@ -58,6 +71,9 @@ def check_overrides(overrides: Sequence[str]) -> None:
         if key == "hydra.callbacks" or key.startswith("hydra.callbacks."):
             raise ConfigError(key, "callbacks are chosen with hydra/callbacks=<option> from "
                               "the project's conf/hydra, not set by an override")
+        if key in CODE_KEYS:
+            raise ConfigError(key, "names a callable, which no override may set; give the "
+                              "search space as hydra.sweeper.params.<key>=<range>")
         if "_target_" in key.split(".") and not DAG_TARGET.fullmatch(key):
             raise ConfigError(key, "no override may set a _target_ (only "
                               "pipeline.stages.<stage>._target_ names a callable)")
@@ -67,6 +83,9 @@ def check_overrides(overrides: Sequence[str]) -> None:
             value = ov.value()
         except Exception:
             continue
+        for code in CODE_KEYS:
+            if code.startswith(key + ".") and _has(value, code[len(key) + 1:]):
+                raise ConfigError(code, "names a callable, which no override may set")
         for path in _targets(value, key):
             if not DAG_TARGET.fullmatch(path):
                 raise ConfigError(path, "no override may set a _target_ (only "

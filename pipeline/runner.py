@@ -17,7 +17,7 @@ from typing import Any, Callable
 
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline import digest
+from pipeline import digest, objective
 from pipeline.artifacts import read_json, save_arrays, write_json
 from pipeline.cache import Cache, Entry
 from pipeline.dag import Dag, Stage, check_target
@@ -135,6 +135,7 @@ def prepare(cfg: DictConfig) -> tuple[dict, Dag, list[str], set[str]]:
     dag = Dag.from_config(container["pipeline"]["stages"])
     selected = dag.select(container.get("stages") or (), container.get("until"))
     force = dag.check_force(container.get("force") or ())
+    objective.resolve(container, list(dag.stages), selected)
     return container, dag, selected, force
 
 

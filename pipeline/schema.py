@@ -175,6 +175,9 @@ class PipelineConfig:
     stages: Dict[str, StageSpec] = field(default_factory=dict)
     #: callables ``check(cfg)`` run before any computation; they raise ConfigError
     validators: List[str] = field(default_factory=list)
+    #: the objective a sweep optimises when the top-level ``objective`` is unset
+    #: (``<stage>.<metric>``; applies only to runs that select that stage)
+    objective: Optional[str] = None
 
 
 @dataclass
@@ -214,6 +217,11 @@ class Config:
     seed: int = spec(0, ge=0)
     #: show progress bars (off automatically when stdout is not a terminal)
     progress: bool = True
+    #: what the task function returns to an optimising sweeper (Optuna, Nevergrad):
+    #: ``<stage>.<metric>``, a number the stage writes to its metrics.json; unset: the DAG's
+    #: ``pipeline.objective``. The sweeper's direction says whether it is minimised.
+    objective: Optional[str] = spec(None, pattern=r"[A-Za-z0-9_]+\.[A-Za-z0-9_.]+",
+                                    pattern_says="<stage>.<metric>")
 
 
 def register() -> None:

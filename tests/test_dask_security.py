@@ -95,8 +95,7 @@ def test_local_cluster_without_dashboard_serves_no_http():
 
 
 @pytest.mark.slow
-def test_dashboard_on_listens_on_localhost_and_is_logged(caplog):
-    caplog.set_level(logging.INFO, logger="pipeline.cluster")
+def test_dashboard_on_listens_on_localhost_and_is_printed(capsys):
     before = _listening()
     with dask_client(n_workers=1, dashboard=True, dashboard_address=":0") as client:
         comms = _comm_ports(client)
@@ -104,9 +103,12 @@ def test_dashboard_on_listens_on_localhost_and_is_logged(caplog):
         port = client.scheduler_info()["services"]["dashboard"]
         with urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=10) as resp:
             assert resp.read() == b"ok"
+        # bokeh serves the status page itself, not distributed's "install bokeh" notice
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/status", timeout=30) as resp:
+            assert b"bokeh" in resp.read().lower()
     assert {p for _, p in listening} == comms | {port}
     assert {ip for ip, _ in listening} == {"127.0.0.1"}  # not 0.0.0.0
-    assert f"Dask dashboard: http://127.0.0.1:{port}/status" in caplog.text
+    assert f"Dask dashboard: http://127.0.0.1:{port}/status" in capsys.readouterr().out
 
 
 #: what another local process might try against the sweep's scheduler; prints "ok" and what

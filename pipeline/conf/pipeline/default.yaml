@@ -40,6 +40,10 @@ stages:
     needs: [whole_hand]
     reads: [task, object, stage.simulate, profile.simulate]
     summary: [success, position_error_max, orientation_error_max_deg, torque_ratio_max]
+# what a sweep optimises unless `objective=<stage>.<metric>` says otherwise: the hand's joint
+# count (its provider's metric; fewer joints, a simpler hand; minimise, Optuna's default
+# direction). Runs that stop before the hand stage have no default objective.
+objective: ${hand.stage}.joints_total
 validators:
   - stages.tasks.validate.check_task
   - stages.tasks.validate.check_inertia
