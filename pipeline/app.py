@@ -327,9 +327,7 @@ def check_optimising_sweep(overrides: Sequence[str], config_name: str = "config"
     fixed, swept = [], []
     for ov in parsed:
         key = ov.key_or_group
-        if key.startswith("hydra.sweeper.params."):
-            swept.append((key, key[len("hydra.sweeper.params."):]))
-        elif ov.is_sweep_override():
+        if ov.is_sweep_override():
             swept.append((key, key))
         elif not ov.is_hydra_override() or key == "hydra.searchpath":
             fixed.append(ov.input_line)
@@ -344,6 +342,25 @@ def check_optimising_sweep(overrides: Sequence[str], config_name: str = "config"
             raise ConfigError(where, f"unknown key {key!r}{did_you_mean(leaf, options)}")
 
 
+SWEEPER_PARAMS = "hydra.sweeper.params."
+
+
+def sweeper_params_as_overrides(args: Sequence[str]) -> list[str]:
+    """``hydra.sweeper.params.<key>=<range>`` as the plain override ``<key>=<range>``, which
+    the sweepers read the same way (Hydra's basic, Optuna and Nevergrad sweepers add the
+    command line's sweep overrides to their ``params``). Written as Hydra's own config it
+    fails: Hydra refuses a sweep in an override of its config, and ``params`` is unset, so
+    a nested key (``stage.synthesis.weights.torque``) has no node to go into."""
+    out = []
+    for arg in args:
+        key, eq, text = arg.partition("=")
+        if eq and key.lstrip("+").startswith(SWEEPER_PARAMS) \
+                and len(key.lstrip("+")) > len(SWEEPER_PARAMS):
+            arg = f"{key.lstrip('+')[len(SWEEPER_PARAMS):]}={text}"
+        out.append(arg)
+    return out
+
+
 def main() -> None:
     """Plain overrides run directly on the composed config (one composition, nothing written
     before validation); flags (``-m``, ``--cfg``, ``--help``, ...) go through Hydra's app,
@@ -351,7 +368,9 @@ def main() -> None:
     args = sys.argv[1:]
     if _plain_run(args):
         sys.exit(run_plain(args))
+    args = sweeper_params_as_overrides(args)
     code = precheck(args)
     if code:
         sys.exit(code)
+    sys.argv[1:] = args
     hydra_main()

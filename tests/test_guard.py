@@ -65,6 +65,8 @@ def test_a_task_file_cannot_set_hydra_or_a_target(tmp_path, name, multirun):
     ("+hydra.callbacks.w={_target_: numpy.savetxt, fname: x, X: [1]}", "hydra.callbacks.w"),
     ("task.start={_target_: os.system}", "task.start._target_"),
     ("+object._target_=builtins.print", "object._target_"),
+    # the Optuna sweeper instantiates this dotted path
+    ("hydra.sweeper.custom_search_space=os.system", "hydra.sweeper.custom_search_space"),
 ])
 def test_an_override_cannot_name_a_callable_or_a_callback(tmp_path, override, key):
     outputs = tmp_path / "outputs"

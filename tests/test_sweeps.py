@@ -107,3 +107,56 @@ def test_sweep_on_an_existing_scheduler(tmp_path):
                     p.wait(timeout=20)
                 except subprocess.TimeoutExpired:
                     os.killpg(p.pid, signal.SIGKILL)
+
+
+def _optuna(outputs: Path, trials: int, *extra: str) -> subprocess.CompletedProcess:
+    """An Optuna study of ``trials`` trials over stage.b, two at a time on the local cluster,
+    minimising c's value (a + b + c)."""
+    args = pipeline_args(outputs, "hydra/sweeper=optuna", "hydra/launcher=dask",
+                         f"hydra.sweeper.n_trials={trials}", "hydra.sweeper.n_jobs=2",
+                         "hydra.sweeper.sampler.seed=0",
+                         "hydra.sweeper.params.stage.b=interval(1.0,4.0)", "objective=c.value",
+                         "hydra.launcher.progress=false", *extra, flags=("-m",))
+    return subprocess.run(args, cwd=REPO, env=env_with(), capture_output=True, text=True,
+                          timeout=600)
+
+
+def _study(outputs: Path) -> dict:
+    import yaml
+
+    (found,) = (outputs / "multirun").glob("*/optimization_results.yaml")
+    return yaml.safe_load(found.read_text())
+
+
+def test_an_optuna_sweep_on_dask_optimises_the_objective(tmp_path):
+    import yaml
+
+    outputs = tmp_path / "out"
+    res = _optuna(outputs, 4)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    runs = sorted((outputs / "runs").iterdir())
+    assert len(runs) == 4
+    tried, objectives = [], []
+    for run in runs:
+        tried.append(yaml.safe_load((run / "config.yaml").read_text())["stage"]["b"])
+        manifest = json.loads((run / "manifest.json").read_text())
+        metrics = Path(manifest["stages"]["c"]["path"]) / "metrics.json"
+        objectives.append(float(json.loads(metrics.read_text())["value"]))
+    assert len(set(tried)) == 4 and all(1.0 <= b <= 4.0 for b in tried)
+    assert objectives == pytest.approx([1.0 + b + 3.0 for b in tried])
+    # each job reported its value, and the study's best is the smallest of them
+    assert sum("objective c.value = " in ln for ln in res.stdout.splitlines()) == 4
+    study = _study(outputs)
+    best = objectives.index(min(objectives))
+    assert study["best_value"] == pytest.approx(objectives[best], rel=1e-12)
+    assert study["best_params"]["stage.b"] == pytest.approx(tried[best], rel=1e-12)
+
+
+def test_failed_trials_do_not_end_an_optuna_sweep(tmp_path):
+    """Every trial's stage c fails: each is told the worst value (+inf when minimising) and
+    the study completes, where NaN would count as a failed trial and end it."""
+    outputs = tmp_path / "out"
+    res = _optuna(outputs, 2, "stage.fail=c")
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    assert res.stdout.count("objective c.value = inf (worst value: stage c failed)") == 2
+    assert _study(outputs)["best_value"] == float("inf")
