@@ -12,6 +12,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from stages.geometry import so3
+from stages.motion.plots import goal_path
 from stages.tasks.model import ObjectModel, gravity_vector
 from stages.tasks.motion import expand
 
@@ -27,7 +28,7 @@ def run(ctx: Any) -> dict[str, Any]:
     ctx.meta.update(mass=model.mass, inertia=model.inertia.tolist(), mu=task["mu"],
                     gravity=gravity_vector(task).tolist(), shape=model.shape.describe(),
                     bounding_radius=model.shape.bounding_radius())
-    _plot(ctx.path("goal_path.png"), path, task["name"])
+    goal_path(ctx.path("goal_path.png"), path, task["name"])
     steps = np.diff(path.pos, axis=0)
     rot = so3.quatdist(path.quat[:-1], path.quat[1:])
     return {
@@ -44,35 +45,3 @@ def run(ctx: Any) -> dict[str, Any]:
         "peak_angular_speed": float(np.linalg.norm(path.angular_velocity(), axis=1).max()),
         "mass": model.mass,
     }
-
-
-def _plot(out, path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig = plt.figure(figsize=(10, 4))
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
-    ax.plot(*path.pos.T, "-", color="tab:blue", label="object centre")
-    g = path.goal_mask
-    ax.scatter(*path.pos[g].T, s=8, color="tab:red", label="goals")
-    if path.ce_mask.any():
-        ax.plot(*path.ce_target[path.ce_mask].T, "-", color="tab:green", label="ce target")
-    span = np.ptp(np.vstack([path.pos, path.ce_target]), axis=0)
-    ax.set_box_aspect(np.maximum(span, 0.05 * max(span.max(), 1e-3)))
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
-    ax.legend(fontsize=7)
-    ax2 = fig.add_subplot(1, 2, 2)
-    ang = np.degrees(so3.quatdist(path.quat[0], path.quat))
-    ax2.plot(path.t, ang, label="rotation from start (deg)")
-    ax2.plot(path.t, 1e3 * np.linalg.norm(path.pos - path.pos[0], axis=1),
-             label="distance from start (mm)")
-    ax2.set_xlabel("t (s)")
-    ax2.legend(fontsize=7)
-    fig.suptitle(f"{title}: goal path")
-    fig.tight_layout()
-    fig.savefig(out, dpi=90)
-    plt.close(fig)

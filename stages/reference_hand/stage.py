@@ -17,7 +17,8 @@ from stages.hands.assign import assign_fingers
 from stages.hands.export import write as write_hand
 from stages.hands.kinematics import hand_fk
 from stages.hands.reference import load
-from stages.tasks.model import base_pose
+from stages.reference_hand.plots import first_frame
+from stages.tasks.model import ObjectModel, base_pose
 
 #: a contact counts as reachable within this distance (m)
 REACH_TOL = 1e-3
@@ -42,6 +43,12 @@ def run(ctx: Any) -> dict[str, Any]:
     ctx.write_json("morphology.json", {**hand.to_dict(), "base_pos": base_p.tolist(),
                                        "base_quat": base_q.tolist()})
     tips = hand_fk(hand, q[None])[0] @ Rb.T + base_p
+    shape = ObjectModel.from_config(OmegaConf.to_container(ctx.cfg.object, resolve=True)).shape
+    first_frame(ctx.path("first_frame.png"), hand, q, shape,
+                (plan["object_pos"][0] - base_p) @ Rb,
+                Rb.T @ so3.to_matrix(plan["object_quat"][0]),
+                (plan["contact_pos_world"][0, hand_mask] - base_p) @ Rb, finger,
+                str(task["name"]))
     ctx.save_arrays(keyframe_index=np.array([0]), t=plan["t"][:1], q=q[None],
                     finger_of_contact=finger, fingertip_contact_world=tips[finger][None],
                     reach_miss=miss)

@@ -26,7 +26,7 @@ def joint_trajectories(out: Path, t: np.ndarray, q: np.ndarray, q_min: np.ndarra
         ax[0].axhline(np.degrees(q_min[a]), color=line.get_color(), lw=0.5, ls=":")
         ax[1].plot(t, tau[:, a] / tau_max[a], color=line.get_color())
     ax[0].set_ylabel("joint angle (deg)")
-    ax[1].set_ylabel("torque / limit")
+    ax[1].set_ylabel("torque / limit (-)")
     ax[1].axhline(1.0, color="k", lw=0.5)
     ax[1].axhline(-1.0, color="k", lw=0.5)
     ax[1].set_xlabel("t (s)")

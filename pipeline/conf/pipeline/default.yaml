@@ -23,7 +23,7 @@ stages:
     _target_: stages.reference_hand.run
     enabled: ${eq:${hand.kind},reference}
     needs: [floating]
-    reads: [task, hand, seed]
+    reads: [task, object, hand, seed]
     summary: [fingers, joints_total, reach_miss_max]
   whole_hand:
     _target_: stages.whole_hand.run
