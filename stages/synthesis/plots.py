@@ -51,7 +51,7 @@ def keyframe_figure(out: Path, hand: Any, q: np.ndarray, P: Any, shape: Any, tit
     fig.suptitle(f"{title}: designed hand at the keyframes (palm frame)")
     # fixed margins: tight_layout over 3-D axes costs half a second and gains nothing here
     height = fig.get_figheight()  # the legend takes its 0.8 inch at the bottom
-    fig.subplots_adjust(left=0.02, right=0.98, bottom=0.8 / height, top=1 - 0.5 / height,
+    fig.subplots_adjust(left=0.02, right=0.98, bottom=0.8 / height, top=1 - 0.75 / height,
                         wspace=0.15, hspace=0.25)
     fig.savefig(out, dpi=80)
     plt.close(fig)
