@@ -10,6 +10,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
+from pipeline import objective
 from pipeline import schema  # noqa: F401  (registers the structured config)
 from pipeline.errors import ConfigError, OutputError
 from pipeline.paths import CONF_DIR
@@ -48,27 +49,52 @@ def _job_log() -> Any:
     return logs.to_file(folder / f"{hc.job.name}.log")
 
 
-def task_function(cfg: DictConfig) -> dict[str, Any]:
+def _sweeper() -> Any:
+    """The multirun's sweeper config (``hydra.sweeper``), or None outside a multirun."""
+    try:
+        return HydraConfig.get().sweeper
+    except ValueError:
+        return None
+
+
+def optimising(sweeper: Any) -> bool:
+    """Whether a sweeper reads the task function's value (any but Hydra's basic sweeper)."""
+    return sweeper is not None and "BasicSweeper" not in str(sweeper.get("_target_", ""))
+
+
+def task_function(cfg: DictConfig) -> float:
+    """One job: returns its objective (:mod:`pipeline.objective`), which an optimising
+    sweeper minimises or maximises. A failed run raises in a basic multirun (the launcher
+    reports it); under an optimising sweeper it returns the worst value instead, so one bad
+    design does not end the study."""
+    multirun = _multirun()
+    sweeper = _sweeper() if multirun else None
+    optimise = optimising(sweeper)
     try:
         prepared = prepare(cfg)
+        name = objective.resolve(prepared[0], list(prepared[1].stages), prepared[2],
+                                 required=optimise)
     except ConfigError as exc:
-        if _multirun():
+        if multirun:
             raise
         print(exc.line(), file=sys.stderr)
         sys.exit(2)
     with _job_log():
         result = run_pipeline(cfg, prepared)
         log.info(f"run directory: {result.run_dir}")
-    summary = {"run_dir": str(result.run_dir), "ok": result.ok,
-               "stages": {n: {"state": r.state, "key": r.key, "status": r.status}
-                          for n, r in result.records.items()}}
+        value, why = objective.value(result.metrics(),
+                                     {n: r.state for n, r in result.records.items()}, name,
+                                     objective.maximizing(sweeper))
+        if name is not None:
+            log.info(objective.line(name, value, why))
     if not result.ok:
         failed = [f"{n} ({r.reason})" for n, r in result.records.items() if r.state == "failed"]
-        if _multirun():
+        if multirun and not optimise:
             raise PipelineFailed("failed: " + "; ".join(failed))
-        print("failed: " + "; ".join(failed), file=sys.stderr)
-        sys.exit(1)
-    return summary
+        print("failed: " + "; ".join(failed), file=sys.stderr, flush=True)
+        if not multirun:
+            sys.exit(1)
+    return value
 
 
 hydra_main = hydra.main(version_base="1.3", config_path=str(CONF_DIR),
@@ -222,6 +248,10 @@ def run_plain(args: Sequence[str]) -> int:
         print(exc.line(), file=sys.stderr)
         return 1
     log.info(f"run directory: {result.run_dir}")
+    name = objective.resolve(prepared[0], list(prepared[1].stages), prepared[2])
+    if name is not None:
+        log.info(objective.line(name, *objective.value(
+            result.metrics(), {n: r.state for n, r in result.records.items()}, name)))
     if not result.ok:
         failed = [f"{n} ({r.reason})" for n, r in result.records.items() if r.state == "failed"]
         print("failed: " + "; ".join(failed), file=sys.stderr)
@@ -284,19 +314,18 @@ def precheck(args: Sequence[str]) -> int:
         if not ns.multirun:
             compose_config(overrides, name)
             return 0
-        sweeper = [o for o in overrides if o.split("=", 1)[0].lstrip("+") == "hydra/sweeper"]
-        jobs = [overrides] if sweeper else sweep_jobs(overrides)
+        sweeper = [o.split("=", 1)[1].strip() for o in overrides
+                   if o.split("=", 1)[0].lstrip("+") == "hydra/sweeper"]
+        if sweeper and sweeper[-1] != "basic":
+            check_optimising_sweep(overrides, name)
+            return 0
+        jobs = sweep_jobs(overrides)
     except Exception as exc:
         print(explain(exc, overrides), file=sys.stderr)
         return 2
     bad = []
     for i, job in enumerate(jobs):
         try:
-            if sweeper:  # another sweeper's jobs are not known before it runs
-                from pipeline import guard
-
-                guard.check_overrides(job)
-                continue
             prepare(compose_config(job, name))
         except Exception as exc:
             own = [o for o in job if not o.startswith("hydra")]
@@ -309,6 +338,57 @@ def precheck(args: Sequence[str]) -> int:
     return 0
 
 
+def check_optimising_sweep(overrides: Sequence[str], config_name: str = "config") -> None:
+    """An optimising sweeper's jobs are not known before it runs: what is fixed is checked
+    instead. The command line names no code (:mod:`pipeline.guard`); the config without the
+    swept values (each swept key at its default) composes and validates, with an objective
+    whose stage the run selects; and every swept key exists. Raises what :func:`explain`
+    turns into one line."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from omegaconf import OmegaConf
+
+    from pipeline import guard
+    from pipeline.validate import did_you_mean
+
+    guard.check_overrides(overrides)
+    parsed = OverridesParser.create().parse_overrides(list(overrides))
+    fixed, swept = [], []
+    for ov in parsed:
+        key = ov.key_or_group
+        if ov.is_sweep_override():
+            swept.append((key, key))
+        elif not ov.is_hydra_override() or key == "hydra.searchpath":
+            fixed.append(ov.input_line)
+    cfg = compose_config(fixed, config_name)
+    container, dag, selected, _ = prepare(cfg)
+    objective.resolve(container, list(dag.stages), selected, required=True)
+    for where, key in swept:
+        parent, _, leaf = key.rpartition(".")
+        node = OmegaConf.select(cfg, parent) if parent else cfg
+        if not (hasattr(node, "keys") and leaf in node.keys()):
+            options = [str(k) for k in node.keys()] if hasattr(node, "keys") else []
+            raise ConfigError(where, f"unknown key {key!r}{did_you_mean(leaf, options)}")
+
+
+SWEEPER_PARAMS = "hydra.sweeper.params."
+
+
+def sweeper_params_as_overrides(args: Sequence[str]) -> list[str]:
+    """``hydra.sweeper.params.<key>=<range>`` as the plain override ``<key>=<range>``, which
+    the sweepers read the same way (Hydra's basic, Optuna and Nevergrad sweepers add the
+    command line's sweep overrides to their ``params``). Written as Hydra's own config it
+    fails: Hydra refuses a sweep in an override of its config, and ``params`` is unset, so
+    a nested key (``stage.synthesis.weights.torque``) has no node to go into."""
+    out = []
+    for arg in args:
+        key, eq, text = arg.partition("=")
+        if eq and key.lstrip("+").startswith(SWEEPER_PARAMS) \
+                and len(key.lstrip("+")) > len(SWEEPER_PARAMS):
+            arg = f"{key.lstrip('+')[len(SWEEPER_PARAMS):]}={text}"
+        out.append(arg)
+    return out
+
+
 def main() -> None:
     """Plain overrides run directly on the composed config (one composition, nothing written
     before validation); flags (``-m``, ``--cfg``, ``--help``, ...) go through Hydra's app,
@@ -319,7 +399,9 @@ def main() -> None:
     if _plain_run(args):
         logs.console()  # Hydra's app configures logging itself (hydra/job_logging)
         sys.exit(run_plain(args))
+    args = sweeper_params_as_overrides(args)
     code = precheck(args)
     if code:
         sys.exit(code)
+    sys.argv[1:] = args
     hydra_main()

@@ -23,7 +23,7 @@ stages:
     _target_: stages.reference_hand.run
     enabled: ${eq:${hand.kind},reference}
     needs: [floating]
-    reads: [task, hand, seed]
+    reads: [task, object, hand, seed]
     summary: [fingers, joints_total, reach_miss_max]
   whole_hand:
     _target_: stages.whole_hand.run
@@ -40,6 +40,10 @@ stages:
     needs: [whole_hand]
     reads: [task, object, stage.simulate, profile.simulate]
     summary: [success, position_error_max, orientation_error_max_deg, torque_ratio_max]
+# what a sweep optimises unless `objective=<stage>.<metric>` says otherwise: the hand's joint
+# count (its provider's metric; fewer joints, a simpler hand; minimise, Optuna's default
+# direction). Runs that stop before the hand stage have no default objective.
+objective: ${hand.stage}.joints_total
 validators:
   - stages.tasks.validate.check_task
   - stages.tasks.validate.check_inertia
