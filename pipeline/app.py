@@ -12,6 +12,7 @@ from omegaconf import DictConfig
 from pipeline import schema  # noqa: F401  (registers the structured config)
 from pipeline.errors import ConfigError, OutputError
 from pipeline.paths import CONF_DIR
+from pipeline.report.jobs import record_hydra_job
 from pipeline.runner import prepare, run_pipeline
 
 #: config groups whose options are files under conf/<group>/
@@ -38,6 +39,8 @@ def task_function(cfg: DictConfig) -> dict[str, Any]:
         print(exc.line(), file=sys.stderr)
         sys.exit(2)
     result = run_pipeline(cfg, prepared)
+    if _multirun():  # the job's folder points at its run, for the sweep report
+        record_hydra_job(result)
     print(f"run directory: {result.run_dir}", flush=True)
     summary = {"run_dir": str(result.run_dir), "ok": result.ok,
                "stages": {n: {"state": r.state, "key": r.key, "status": r.status}

@@ -22,6 +22,7 @@ from pipeline.artifacts import read_json, save_arrays, write_json
 from pipeline.cache import Cache, Entry
 from pipeline.dag import Dag, Stage, check_target
 from pipeline.errors import ConfigError, OutputError, StageFailed
+from pipeline.report.run import write_run_report
 from pipeline.validate import validate
 
 
@@ -132,6 +133,8 @@ def prepare(cfg: DictConfig) -> tuple[dict, Dag, list[str], set[str]]:
     container = validate(cfg)
     # the validators first: a bad group value (hand.kind) is named before the DAG it shapes
     run_validators(cfg, list(container["pipeline"].get("validators") or ()))
+    if container["pipeline"].get("bars"):  # the run report's table of bars
+        check_target(container["pipeline"]["bars"], "pipeline.bars")
     dag = Dag.from_config(container["pipeline"]["stages"])
     selected = dag.select(container.get("stages") or (), container.get("until"))
     force = dag.check_force(container.get("force") or ())
@@ -258,7 +261,8 @@ def _run_pipeline(cfg: DictConfig, prepared: tuple | None, held: ExitStack) -> R
             "complete": complete,
             "ok": complete and all(r.state in ("computed", "cached") for r in records.values()),
             "stages": {n: {"key": r.key, "state": r.state, "status": r.status,
-                           "seconds": r.seconds, "path": r.path, "reason": r.reason}
+                           "seconds": r.seconds, "path": r.path, "reason": r.reason,
+                           "metrics": r.metrics}
                        for n, r in records.items()},
         }
         try:
@@ -334,7 +338,19 @@ def _run_pipeline(cfg: DictConfig, prepared: tuple | None, held: ExitStack) -> R
     if unwritten:  # the record could not be written: nothing is lost, it is printed
         print("manifest: " + json.dumps(unwritten[0], sort_keys=True), file=sys.stderr,
               flush=True)
+    _report(run_dir)
     return RunResult(run_dir, records)
+
+
+def _report(run_dir: Path) -> None:
+    """The run's page; a page that cannot be written costs one line, never the run."""
+    try:
+        from pipeline.report import write_run_report
+
+        write_run_report(run_dir)
+    except Exception as exc:
+        print(f"report: {run_dir / 'report.html'} not written ({type(exc).__name__}: {exc})",
+              file=sys.stderr, flush=True)
 
 
 def _compute_entry(stage: Stage, key: str, key_inputs: dict, container: dict,

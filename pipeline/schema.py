@@ -175,6 +175,9 @@ class PipelineConfig:
     stages: Dict[str, StageSpec] = field(default_factory=dict)
     #: callables ``check(cfg)`` run before any computation; they raise ConfigError
     validators: List[str] = field(default_factory=list)
+    #: callable ``bars(config) -> {stage: [{check, figure, op, bar}]}``: the bars the run
+    #: report shows each stage's figures against (None: the stages' verdicts only)
+    bars: Optional[str] = None
 
 
 @dataclass

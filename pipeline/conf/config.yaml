@@ -14,6 +14,8 @@ defaults:
   - pipeline: default
   - task: vertical_flip
   - override hydra/job_logging: stdout
+  # the sweep report at the end of every multirun (pipeline/report)
+  - override hydra/callbacks: report
   - _self_
 
 paths:

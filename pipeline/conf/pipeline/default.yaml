@@ -40,6 +40,8 @@ stages:
     needs: [whole_hand]
     reads: [task, object, stage.simulate, profile.simulate]
     summary: [success, position_error_max, orientation_error_max_deg, torque_ratio_max]
+# the bars each stage's checks hold its figures to, shown in the run report
+bars: stages.checks.bars
 validators:
   - stages.tasks.validate.check_task
   - stages.tasks.validate.check_inertia

@@ -1,0 +1,72 @@
+"""The bars each stage's validity checks hold its figures to, as a table the run report shows
+(figure against bar beside the stage's own verdict). The numbers are the stages' own
+constants and config values, read from where the stages read them, so the page cannot show a
+bar the stage did not apply.
+
+Each row: ``check`` (the boolean metric the bar feeds), ``figure`` (a metric), ``op``
+(``<=``, ``>=`` or ``==``) and ``bar`` (a number, or the name of a metric holding it)."""
+from __future__ import annotations
+
+from typing import Any
+
+from stages.contact import bars as B
+
+
+def _rows(check: str, *items: tuple[str, str, Any]) -> list[dict[str, Any]]:
+    return [{"check": check, "figure": f, "op": op, "bar": bar} for f, op, bar in items]
+
+
+def bars(config: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
+    """The bar table for the composed ``config`` (a plain dict, as the run's config.yaml)."""
+    from stages.sim.loop import (DROP_DEPTH, DROP_TIME, FINAL_POS_TOL, FINAL_ROT_TOL_DEG,
+                                 MAX_POS_TOL, MAX_ROT_TOL_DEG)
+
+    synth = ((config.get("stage") or {}).get("synthesis") or {})
+    floating = [
+        *_rows("valid_balance", ("ne_force_max", "<=", "ne_force_bound"),
+               ("ne_torque_max", "<=", "ne_torque_bound")),
+        *_rows("valid_contacts", ("surface_distance_max", "<=", B.SURFACE_TOL),
+               ("friction_ratio_max", "<=", 1.0 + B.CONE_SLACK),
+               ("inactive_force_max", "<=", B.INACTIVE_TOL)),
+        *_rows("valid_goal", ("final_position_error", "<=", B.GOAL_POS_TOL),
+               ("final_orientation_error_deg", "<=", B.GOAL_ROT_TOL_DEG)),
+        *_rows("valid_path", ("path_position_max", "<=", B.PATH_POS_TOL),
+               ("path_rotation_max_deg", "<=", B.PATH_ROT_TOL_DEG),
+               ("step_rotation_excess_deg", "<=", 0.0)),
+        *_rows("valid_contact_motion", ("contact_speed_max", "<=", B.CONTACT_SPEED_MAX),
+               ("contact_reversals", "==", 0)),
+        *_rows("valid_table", ("table_slides_kinetic", "==", "table_slides"),
+               ("table_power_max", "<=", B.TABLE_POWER_MAX)),
+    ]
+    synthesis = _rows("valid", ("tracking_max", "<=", synth.get("track_tol")),
+                      ("penetration_max", "<=", 1e-3), ("joint_limit_violation", "<=", 0.01),
+                      ("controllability_max", "<=", synth.get("ratio_tol")))
+    whole_hand = [
+        *_rows("valid_balance", ("ne_force_max", "<=", "ne_force_bound"),
+               ("ne_torque_max", "<=", "ne_torque_bound")),
+        *_rows("valid_contacts", ("surface_distance_max", "<=", B.SURFACE_TOL),
+               ("friction_ratio_max", "<=", 1.0 + B.CONE_SLACK),
+               ("inactive_force_max", "<=", B.INACTIVE_TOL)),
+        *_rows("valid_goal", ("final_position_error", "<=", B.GOAL_POS_TOL),
+               ("final_orientation_error_deg", "<=", B.GOAL_ROT_TOL_DEG)),
+        *_rows("valid", ("infeasible_frames", "==", 0),
+               ("tip_contact_distance_max", "<=", B.TIP_TOL),
+               ("penetration_max", "<=", B.PENETRATION_TOL),
+               ("joint_limit_violation", "<=", B.LIMIT_TOL),
+               ("joint_speed_ratio_max", "<=", 1.0), ("joint_accel_ratio_max", "<=", 1.0),
+               ("joint_step_max_deg", "<=", B.JOINT_STEP_MAX_DEG),
+               ("tip_angle_excess_deg", "<=", 0.0),
+               ("finger_slides_kinetic", "==", "finger_slides"),
+               ("torque_ratio_max", "<=", 1.0),
+               ("finger_friction_ratio_max", "<=", 1.0 + B.FINGER_CONE_SLACK)),
+    ]
+    simulate = _rows("success", ("position_error_final", "<=", FINAL_POS_TOL),
+                     ("orientation_error_final_deg", "<=", FINAL_ROT_TOL_DEG),
+                     ("position_error_max", "<=", MAX_POS_TOL),
+                     ("orientation_error_max_deg", "<=", MAX_ROT_TOL_DEG),
+                     ("no_contact_longest", "<=", DROP_TIME),
+                     ("below_plan_max", "<=", DROP_DEPTH))
+    grasp_quality = _rows("force_closure", ("frames_without_force_closure", "==", 0),
+                          ("frames_without_admissible_forces", "==", 0))
+    return {"floating": floating, "synthesis": synthesis, "whole_hand": whole_hand,
+            "simulate": simulate, "grasp_quality": grasp_quality}
