@@ -19,6 +19,9 @@ class SweepReport(Callback):
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         self.sweep_dir = Path(str(config.hydra.sweep.dir)).resolve()
+        # the libraries the page needs load now: at exit, nothing may register exit handlers
+        import pipeline.report.sweep  # noqa: F401
+
         atexit.register(self._write)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:

@@ -8,6 +8,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import matplotlib
+import pandas as pd
+
 from pipeline.artifacts import read_json
 from pipeline.report.jobs import JOB_FILE, RUN_LINK
 from pipeline.report.render import write_page
@@ -71,10 +74,8 @@ def _columns(jobs: list[Job]) -> tuple[list[str], list[str]]:
     return list(stages), list(metrics)
 
 
-def table(jobs: list[Job]) -> Any:
+def table(jobs: list[Job]) -> pd.DataFrame:
     """The results as a DataFrame, one row per job."""
-    import pandas as pd
-
     stages, metrics = _columns(jobs)
     rows = []
     for j in jobs:
@@ -87,6 +88,15 @@ def table(jobs: list[Job]) -> Any:
                                        *[f"{s}.state" for s in stages], *metrics, "run_dir"])
 
 
+def shared_overrides(jobs: list[Job]) -> list[str]:
+    """The overrides every job has (the sweep's fixed settings), in the first job's order."""
+    recorded = [j for j in jobs if j.overrides]
+    if not recorded:
+        return []
+    common = set(recorded[0].overrides).intersection(*(j.overrides for j in recorded[1:]))
+    return [o for o in recorded[0].overrides if o in common] if len(recorded) > 1 else []
+
+
 def _numeric(v: Any) -> float | None:
     if isinstance(v, bool):
         return float(v)
@@ -97,14 +107,14 @@ def _numeric(v: Any) -> float | None:
 
 def plot(jobs: list[Job], out: Path) -> list[str]:
     """One PNG per stage: a bar per job for each of its key metrics; returns the names."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+    matplotlib.use("Agg")  # no display: files only
     import matplotlib.pyplot as plt
 
     out.mkdir(parents=True, exist_ok=True)
     stages, metrics = _columns(jobs)
-    labels = [f"#{j.num} " + " ".join(o.split("=", 1)[-1] for o in j.overrides) for j in jobs]
+    shared = shared_overrides(jobs)
+    labels = [f"#{j.num} " + " ".join(o.split("=", 1)[-1] for o in j.overrides
+                                      if o not in shared) for j in jobs]
     names = []
     for stage in stages:
         cols = [m for m in metrics if m.startswith(stage + ".")
@@ -146,4 +156,5 @@ def write_sweep_report(sweep_dir: Path) -> Path:
     return write_page(sweep_dir / "report.html", "sweep.html.j2",
                       title=f"Sweep — {sweep_dir.name}", sweep_dir=str(sweep_dir),
                       jobs=jobs, stages=stages, metrics=metrics, plots=plots,
+                      shared=shared_overrides(jobs),
                       ok=sum(j.ok for j in jobs))
