@@ -345,8 +345,6 @@ def _run_pipeline(cfg: DictConfig, prepared: tuple | None, held: ExitStack) -> R
 def _report(run_dir: Path) -> None:
     """The run's page; a page that cannot be written costs one line, never the run."""
     try:
-        from pipeline.report import write_run_report
-
         write_run_report(run_dir)
     except Exception as exc:
         print(f"report: {run_dir / 'report.html'} not written ({type(exc).__name__}: {exc})",

@@ -78,3 +78,12 @@ def stage_b(ctx: Any) -> dict:
 
 def stage_c(ctx: Any) -> dict:
     return _stage("c", ctx)
+
+
+def bars(config: dict) -> dict:
+    """A bar table for the report tests (``pipeline.bars``): a figure against a number from
+    the config and against another metric."""
+    limit = float((config.get("stage") or {}).get("b", 2.0))
+    return {"b": [{"check": "valid", "figure": "value", "op": "<=", "bar": limit},
+                  {"check": "valid", "figure": "value", "op": ">=", "bar": "floor"},
+                  {"check": "valid", "figure": "not_reported", "op": "<=", "bar": 1.0}]}
