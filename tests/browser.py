@@ -73,7 +73,9 @@ class Browser:
         port = port_file.read_text().split()[0]
         with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=10) as r:
             target = next(t for t in json.load(r) if t["type"] == "page")
-        self.ws = connect(target["webSocketDebuggerUrl"], max_size=None, open_timeout=10)
+        # entered as a context (the form every websockets version accepts), left in close()
+        self._conn = connect(target["webSocketDebuggerUrl"], max_size=None, open_timeout=10)
+        self.ws = self._conn.__enter__()
         self.ids = itertools.count(1)
         self.events: list[dict] = []
         for domain in ("Page", "Runtime", "Log", "Network"):
@@ -129,7 +131,7 @@ class Browser:
 
     def close(self) -> None:
         try:
-            self.ws.close()
+            self._conn.__exit__(None, None, None)
         finally:
             self.proc.terminate()
             try:
