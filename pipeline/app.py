@@ -14,6 +14,7 @@ from pipeline import objective
 from pipeline import schema  # noqa: F401  (registers the structured config)
 from pipeline.errors import ConfigError, OutputError
 from pipeline.paths import CONF_DIR
+from pipeline.report.jobs import record_hydra_job
 from pipeline.runner import prepare, run_pipeline
 
 log = logging.getLogger(__name__)
@@ -81,6 +82,8 @@ def task_function(cfg: DictConfig) -> float:
         sys.exit(2)
     with _job_log():
         result = run_pipeline(cfg, prepared)
+        if multirun:  # the job's folder points at its run, for the sweep report
+            record_hydra_job(result)
         log.info(f"run directory: {result.run_dir}")
         value, why = objective.value(result.metrics(),
                                      {n: r.state for n, r in result.records.items()}, name,

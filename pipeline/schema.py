@@ -178,6 +178,9 @@ class PipelineConfig:
     #: the objective a sweep optimises when the top-level ``objective`` is unset
     #: (``<stage>.<metric>``; applies only to runs that select that stage)
     objective: Optional[str] = None
+    #: callable ``bars(config) -> {stage: [{check, figure, op, bar}]}``: the bars the run
+    #: report shows each stage's figures against (None: the stages' verdicts only)
+    bars: Optional[str] = None
 
 
 @dataclass

@@ -44,6 +44,8 @@ stages:
 # count (its provider's metric; fewer joints, a simpler hand; minimise, Optuna's default
 # direction). Runs that stop before the hand stage have no default objective.
 objective: ${hand.stage}.joints_total
+# the bars each stage's checks hold its figures to, shown in the run report
+bars: stages.checks.bars
 validators:
   - stages.tasks.validate.check_task
   - stages.tasks.validate.check_inertia
