@@ -133,7 +133,8 @@ def explain(exc: BaseException, overrides: Sequence[str] = ()) -> str:
     msg = str(getattr(cause, "msg", None) or cause).strip().splitlines()
     first = msg[0] if msg else type(cause).__name__
     suffix = f" (in {in_file.group(1)})" if in_file else ""
-    if overridden and full_key and not full_key.startswith(overridden.group(1)):
+    if overridden and full_key and not full_key.startswith(overridden.group(1)) \
+            and not overridden.group(1).startswith(full_key + "."):
         # a key inside a structured value of the override (a motion segment)
         full_key = _list_index(overrides, overridden.group(1), full_key) + "." + full_key
     if not full_key:

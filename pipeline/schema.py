@@ -8,7 +8,7 @@ Metadata keys: ``gt``/``ge``/``lt``/``le`` (numbers), ``length`` (lists), ``min_
 ``choices``, ``pattern`` (strings, with ``pattern_says`` as the message), ``unit_quat``,
 ``nonzero`` (vector), ``numbers`` (a list of numbers), ``file`` (must exist), ``items``
 (checks applied to each element of a list), ``values`` (to each value of a mapping),
-``schema`` (an optional node typed Any for composition, checked against this dataclass). Every
+``file_says`` (what the file must be, added to its message), ``schema`` (an optional node typed Any for composition, checked against this dataclass). Every
 float anywhere in the config must be finite, and no node may carry a key its schema does not
 declare.
 """
@@ -42,6 +42,10 @@ SHAPE_REQUIRED = {
     "mesh": ("mesh",),
 }
 
+
+#: what an object's mesh file must be, said with every error about one
+MESH_SAYS = ("a closed PLY, OBJ or STL triangle mesh in metres (times object.mesh_scale), "
+             "re-centred on its centroid (the object frame's origin)")
 
 #: a name that becomes part of a path: no separators, no "..", not too long
 NAME_PATTERN = r"(?!\.\.?$)[A-Za-z0-9_.-]{1,64}"
@@ -146,8 +150,8 @@ class ObjectConfig:
     #: egg: semi-axis of the ellipsoidal top half (the bottom half is a hemisphere of radius)
     top_semi_axis: Optional[float] = spec(None, gt=0)
     #: mesh file (PLY/OBJ/STL, metres after mesh_scale), relative to the working directory
-    #: or to conf/object/meshes
-    mesh: Optional[str] = spec(None, file=True)
+    #: or to conf/object/meshes; the object frame's origin is the mesh's centroid
+    mesh: Optional[str] = spec(None, file=True, file_says=MESH_SAYS)
     mesh_scale: float = spec(1.0, gt=0)
     density: float = spec(500.0, gt=0)
     #: overrides the mass from density (the inertia is scaled with it)

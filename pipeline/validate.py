@@ -21,7 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from pipeline.errors import ConfigError
 from pipeline import schema
-from pipeline.paths import resolve_file
+from pipeline.paths import MESH_DIR, resolve_file
 
 
 def _is_number(x: Any) -> bool:
@@ -95,8 +95,9 @@ def _check_value(key: str, value: Any, meta: dict) -> None:
             _check_value(f"{key}.{k}", item, meta["values"])
     if meta.get("file") and isinstance(value, str):
         if resolve_file(value) is None:
-            raise ConfigError(key, "file not found (relative to the working directory or "
-                              "conf/object/meshes)", value)
+            says = f"; {meta['file_says']}" if meta.get("file_says") else ""
+            raise ConfigError(key, f"file not found (relative to the working directory or to "
+                              f"{MESH_DIR}){says}", value)
 
 
 def _optional(tp: Any) -> tuple[Any, bool]:

@@ -76,6 +76,62 @@ CASES = [
     (["task.dt=1e-7"], "task.dt: the motion (3.25 s at task.dt = 1e-07 s) has 32500001 frames"),
     (["task.motion.0.duration=1e5"], "task.dt: the motion (100000 s"),
     (["task.dt=1e9"], "task.dt: the time step"),
+    # unknown keys appended with + or ++, at any depth, with the closest key
+    (["+task.muu=0.5"], "task.muu: unknown key; did you mean 'mu'?"),
+    (["++task.muu=0.5"], "task.muu: unknown key; did you mean 'mu'?"),
+    (["+object.densty=500"], "object.densty: unknown key; did you mean 'density'?"),
+    (["+profile.motion.dt_scal=1"], "profile.motion.dt_scal: unknown key; did you mean "
+                                    "'dt_scale'?"),
+    (["+stage.synthesis.weights.eeTarge=1"], "stage.synthesis.weights.eeTarge: unknown key; "
+                                             "did you mean 'eeTarget'?"),
+    (["+stage.synthesis.foo=1"], "stage.synthesis.foo: unknown key"),
+    (["hand=dlr2", "+hand.fingers.0.bogus=1"], "hand.fingers[0].bogus: unknown key"),
+    (["hand=dlr2", "+hand.fingers.0.tau_maxx=[1,1,1]"], "hand.fingers[0].tau_maxx: unknown "
+                                                        "key; did you mean 'tau_max'?"),
+    (["hand=human", "hand.digits.thum.base=[1,2]"], "hand.digits.thum: unknown key; did you "
+                                                    "mean 'thumb'?"),
+    # every kind of hand: positive torque, speed and acceleration limits
+    (["stage.synthesis.tau_max=-1"], "stage.synthesis.tau_max: must be > 0"),
+    (["stage.synthesis.a_max=-1"], "stage.synthesis.a_max: must be > 0"),
+    (["hand=dlr2", "+hand.tau_max=-1"], "hand.tau_max: must be > 0"),
+    (["hand=dlr2", "hand.fingers.0.tau_max=[-1,1.8,1.8]"], "hand.fingers[0].tau_max[0]: must "
+                                                           "be > 0"),
+    (["hand=karlsruhe", "hand.fingers.2.tau_max=[0.5,0.5,0]"], "hand.fingers[2].tau_max[2]: "
+                                                               "must be > 0"),
+    (["hand=human", "hand.tau_max=-1"], "hand.tau_max: must be > 0"),
+    (["hand=human", "hand.v_max=0"], "hand.v_max: must be > 0"),
+    (["hand=karlsruhe", "hand.fingers.1.a_max=[200,-1,200]"], "hand.fingers[1].a_max[1]"),
+    (["hand=dlr2", "hand.fingers.0.link_radius=0"], "hand.fingers[0].link_radius: must be > 0"),
+    (["hand=dlr2", "hand.density=-3"], "hand.density: must be > 0"),
+    # a key the hand's kind does not use would change the cache key and nothing else
+    (["+hand.tau_max=2"], "hand.tau_max: not used by a designed hand (kind: designed); it "
+                          "comes from stage.synthesis.tau_max"),
+    (["hand=dlr2", "+hand.tau_max=2"], "hand.tau_max: every finger sets its own"),
+    (["hand=human", "+hand.fingers=[]"], "hand.fingers: not used by a D-H hand"),
+    # joints: axes, couplings, one limit per coordinate, ranges
+    (["hand=dlr2", "hand.fingers.0.axes=[[0,0,1],[0,1],[0,-1,0],[0,-1,0]]"],
+     "hand.fingers[0].axes[1]: must be a list of 3 numbers"),
+    (["hand=dlr2", "hand.fingers.0.axes=[[0,0,1],[0,0,0],[0,-1,0],[0,-1,0]]"],
+     "hand.fingers[0].axes[1]: must be a nonzero vector"),
+    (["hand=dlr2", "hand.fingers.0.source=[0,1,5,5]"], "hand.fingers[0].source: the joints' "
+                                                       "coordinates must be numbered 0..2"),
+    (["hand=dlr2", "hand.fingers.0.ratio=[1,1,1]"], "hand.fingers[0].ratio: one value per "
+                                                    "joint (4)"),
+    (["hand=dlr2", "hand.fingers.0.ratio=[1,1,0,1]"], "hand.fingers[0].ratio[2]: must be "
+                                                      "nonzero"),
+    (["hand=dlr2", "hand.fingers.0.q_min=[-37,-55,-20,-20]"],
+     "hand.fingers[0].q_min: one value per joint coordinate (3)"),
+    (["hand=dlr2", "hand.fingers.1.q_min=[40,-55,-20]"], "hand.fingers[1].q_max[0]: must be > "
+                                                         "q_min[0] (40)"),
+    (["hand=karlsruhe", "hand.fingers.0.limits_deg=false"],
+     "hand.fingers[0].q_min[0]: must be within one turn"),
+    (["hand=human", "hand.dh.q_min_deg=[70,-25,0,-10,-15]"], "hand.dh.q_max_deg[0]: must be > "
+                                                             "q_min_deg[0] (70)"),
+    # misspelt options of every group
+    (["hand=dlr"], "hand: allowed: designed, dlr2, human, karlsruhe; did you mean 'dlr2'?"),
+    (["profile=cii"], "profile: allowed: ci, full; did you mean 'ci'?"),
+    (["object=spher"], "object: allowed: ball, box"),
+    (["stage=defalt"], "stage: allowed: default; did you mean 'default'?"),
     # paths
     (["task.name=x/../../../../escaped"], "task.name"),
     (["task.name=" + "a" * 300], "task.name"),
@@ -93,6 +149,40 @@ def test_bad_input_exits_2_with_one_line(tmp_path, overrides, key):
     assert lines[0].startswith(f"config error: {key}"), lines[0]
     assert "Traceback" not in res.stderr and res.stdout == ""
     assert not outputs.exists()  # no cache, no run directory
+
+
+#: a misspelt option names the closest one, wherever it comes in the line
+OPTIONS = [("task=vertcal_flip", "vertical_flip"), ("object=spher", "sphere"),
+           ("task=sphere_translat", "sphere_translate")]
+
+
+@pytest.mark.parametrize("override,close", OPTIONS, ids=[o[0] for o in OPTIONS])
+def test_a_misspelt_option_names_the_closest(tmp_path, override, close):
+    res = run_pipeline_cli(tmp_path / "outputs", override, fixture=False)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    (line,) = res.stderr.strip().splitlines()
+    assert line.endswith(f"; did you mean {close!r}? (got {override.split('=')[1]!r})"), line
+
+
+#: mesh files that are not there, not a mesh, or not a closed surface
+MESH_FILES = {"missing.ply": None, "garbage.ply": "not a mesh\n", "empty.obj": "",
+              "open.obj": "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nf 1 2 3\n"}
+
+
+@pytest.mark.parametrize("name", MESH_FILES)
+def test_a_bad_mesh_file_says_what_a_mesh_must_be(tmp_path, name):
+    path = tmp_path / name
+    if MESH_FILES[name] is not None:
+        path.write_text(MESH_FILES[name])
+    outputs = tmp_path / "outputs"
+    res = run_pipeline_cli(outputs, "object=mesh_sphere", f"object.mesh={path}", fixture=False)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    assert res.stdout == ""  # the mesh reader's own complaints are not let through
+    (line,) = res.stderr.strip().splitlines()
+    assert line.startswith("config error: object.mesh: "), line
+    assert "in metres (times object.mesh_scale)" in line, line
+    assert "re-centred on its centroid" in line, line
+    assert not outputs.exists()
 
 
 #: task files with a bad type, an unknown key, and a YAML syntax error
@@ -125,12 +215,46 @@ def test_errors_in_a_task_file_name_the_key_and_the_file(tmp_path, name, line):
     assert not outputs.exists()
 
 
+#: a user's hand files: a negative torque limit, a misspelt key
+HAND_FILES = {
+    "neg_tau": ("fingers:\n  - {base_pos: [0, 0.05, 0], axes: [[0, 0, 1], [0, 1, 0]], "
+                "lengths: [0.05, 0.04], tau_max: [-1.0, 1.0]}\n",
+                "config error: hand.fingers[0].tau_max[0]: must be > 0.0 (got -1.0)"),
+    "bad_key": ("fingers:\n  - {base_pos: [0, 0.05, 0], axes: [[0, 0, 1], [0, 1, 0]], "
+                "lengths: [0.05, 0.04], tau_maxx: [1.0, 1.0]}\n",
+                "config error: hand.fingers[0].tau_maxx: unknown key; did you mean "
+                "'tau_max'?"),
+}
+
+
+@pytest.mark.parametrize("name", HAND_FILES)
+def test_errors_in_a_hand_file_name_the_key(tmp_path, name):
+    conf = tmp_path / "conf"
+    (conf / "hand").mkdir(parents=True)
+    body, line = HAND_FILES[name]
+    (conf / "hand" / f"{name}.yaml").write_text(
+        f"name: {name}\nkind: reference\nstage: reference_hand\n" + body)
+    outputs = tmp_path / "outputs"
+    res = subprocess.run(pipeline_args(outputs, f"hand={name}", fixture=False,
+                                       flags=("--config-dir", str(conf))),
+                         cwd=REPO, env=env_with(), capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    (got,) = res.stderr.strip().splitlines()
+    assert got.startswith(line), got
+    assert not outputs.exists()
+
+
 MULTIRUN_CASES = [
     (["task.mu=0.8,-1"], {1: "task.mu: must be > 0"}),
     (["task=vertical_flip,nope"], {1: "task: allowed: ball_rotate"}),
     (["task.dt=abc,0.05"], {0: "task.dt: must be a number (got 'abc')"}),
     (["task.mu=0.8,0.9", "stage.grasp_quality.edges=2,8"],
      {0: "stage.grasp_quality.edges", 2: "stage.grasp_quality.edges"}),
+    (["task.mu=0.8,0.9", "+task.muu=0.5"], {0: "task.muu: unknown key; did you mean 'mu'?",
+                                            1: "task.muu: unknown key; did you mean 'mu'?"}),
+    (["++task.muu=0.5"], {0: "task.muu: unknown key; did you mean 'mu'?"}),
+    (["hand=dlr2,karlsruhe", "hand.fingers.0.tau_max=[-1,1,1]"],
+     {0: "hand.fingers[0].tau_max[0]: must be > 0", 1: "hand.fingers[0].tau_max[0]"}),
 ]
 
 
@@ -147,6 +271,24 @@ def test_a_multirun_with_bad_jobs_launches_none(tmp_path, overrides, bad):
     for line, (job, key) in zip(lines, sorted(bad.items())):
         assert line.startswith(f"job #{job} (") and f": config error: {key}" in line, line
     assert lines[-1].endswith("none was launched")
+    assert not outputs.exists()
+
+
+def test_a_multirun_refuses_a_misspelt_key_in_a_users_task_file(tmp_path):
+    conf = tmp_path / "conf"
+    (conf / "task").mkdir(parents=True)
+    (conf / "task" / "mine.yaml").write_text(
+        "# @package _global_\ndefaults:\n  - /task/sphere_translate\n  - _self_\n"
+        "task:\n  name: mine\n  muu: 0.5\n")
+    outputs = tmp_path / "outputs"
+    res = subprocess.run(pipeline_args(outputs, "task=mine,sphere_translate", "until=motion",
+                                       fixture=False, flags=("-m", "--config-dir", str(conf))),
+                         cwd=REPO, env=env_with(), capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    first, last = res.stderr.strip().splitlines()
+    assert first.startswith("job #0 (") and first.endswith(
+        ": config error: task.muu: unknown key; did you mean 'mu'? (in task/mine)"), first
+    assert last == "1 of 2 jobs are invalid; none was launched"
     assert not outputs.exists()
 
 

@@ -101,3 +101,57 @@ def test_mjcf_and_urdf_joint_ranges_are_the_hands_in_radians(name, seed):
     idx = [model.joints[model.getJointId(n)].idx_q for n in names]
     assert np.allclose(np.c_[model.lowerPositionLimit[idx], model.upperPositionLimit[idx]],
                        want, atol=1e-9)
+
+
+@pytest.mark.parametrize("name,seed", HANDS, ids=[h[0] for h in HANDS])
+def test_mjcf_has_a_torque_actuator_per_coordinate_within_tau_max(name, seed):
+    import mujoco
+
+    hand = make(name, seed)
+    m = mujoco.MjModel.from_xml_string(to_mjcf(hand))
+    assert m.nu == hand.nq
+    tau = np.concatenate([f.tau_max for f in hand.fingers])
+    assert np.all(m.actuator_ctrllimited == 1)
+    assert np.allclose(m.actuator_ctrlrange, np.c_[-tau, tau])
+    for u, (f, d) in enumerate((f, d) for f in hand.fingers for d in range(f.dof)):
+        lead = int(np.flatnonzero(f.source == d)[0])
+        assert m.actuator(u).name == f"{f.name}_q{d}"
+        assert m.actuator_trntype[u] == mujoco.mjtTrn.mjTRN_JOINT
+        assert m.joint(m.actuator_trnid[u, 0]).name == f"{f.name}_j{lead}"
+        # the coordinate's torque at its leader joint, whose angle is ratio * q_d
+        assert m.actuator_gear[u, 0] == pytest.approx(1.0 / f.ratio[lead])
+
+
+@pytest.mark.parametrize("name,seed", HANDS, ids=[h[0] for h in HANDS])
+def test_urdf_effort_and_velocity_are_each_joints_torque_and_speed_limits(name, seed):
+    import xml.etree.ElementTree as ET
+
+    hand = make(name, seed)
+    limits = {j.get("name"): j.find("limit") for j in
+              ET.fromstring(to_urdf(hand)).iter("joint") if j.get("type") == "revolute"}
+    for f in hand.fingers:
+        for i in range(f.joints):
+            lim = limits[f"{f.name}_j{i}"]
+            d, r = f.source[i], abs(f.ratio[i])
+            assert float(lim.get("effort")) == pytest.approx(f.tau_max[d])
+            assert float(lim.get("velocity")) == pytest.approx(f.v_max[d] * r)
+
+
+def test_exported_limits_follow_the_hand_not_a_placeholder():
+    from stages.hands.morphology import Hand
+
+    cfg = {"name": "two", "fingers": [
+        {"base_pos": [0, 0, 0], "axes": [[0, 0, 1], [0, 1, 0], [0, 1, 0]],
+         "lengths": [0.0, 0.05, 0.03], "source": [0, 1, 1], "ratio": [1.0, 1.0, 2.0],
+         "tau_max": [0.7, 1.3], "v_max": [3.0, 4.5], "q_min": [-0.5, -1.0],
+         "q_max": [0.5, 0.25]}]}
+    import mujoco
+
+    hand = Hand.from_dict(cfg)
+    m = mujoco.MjModel.from_xml_string(to_mjcf(hand))
+    assert m.nu == 2 and np.allclose(m.actuator_ctrlrange, [[-0.7, 0.7], [-1.3, 1.3]])
+    assert np.allclose(m.actuator_gear[:, 0], [1.0, 1.0])
+    assert np.allclose([m.jnt_range[m.joint(f"finger0_j{i}").id] for i in range(3)],
+                       [[-0.5, 0.5], [-1.0, 0.25], [-2.0, 0.5]])
+    urdf = to_urdf(hand)
+    assert 'effort="1.3" velocity="9"' in urdf and 'effort="0.7" velocity="3"' in urdf

@@ -250,3 +250,26 @@ def test_the_object_is_held_while_the_grasp_settles_then_released():
     assert np.linalg.norm(sim["object_pos"][0] - CENTRE) < 1e-4
     # released, it falls through the limp fingers
     assert CENTRE[2] - sim["object_pos"][-1, 2] > 0.02
+
+
+@pytest.mark.parametrize("hand_name", ["dlr2", "karlsruhe"])
+def test_the_scene_drives_the_hand_with_the_exported_hands_actuators(hand_name):
+    """hand.xml and the simulation's scene share their actuators (stages.hands.export)."""
+    from stages.hands.export import to_mjcf
+    from tests.test_hand_kinematics import load_hand
+
+    hand = load_hand(hand_name)
+    exported = mujoco.MjModel.from_xml_string(to_mjcf(hand))
+    spec = build_scene(hand, np.zeros(3), so3.identity(), Sphere(RADIUS), MASS,
+                       0.4 * MASS * RADIUS**2 * np.eye(3), 0.8, np.array([0, 0, -9.81]),
+                       None, CENTRE, so3.identity(), SETTINGS)
+    m = spec.compile()
+    assert m.nu == exported.nu == hand.nq
+    for u in range(m.nu):
+        assert m.actuator(u).name == exported.actuator(u).name
+        assert m.joint(m.actuator_trnid[u, 0]).name == \
+            exported.joint(exported.actuator_trnid[u, 0]).name
+    for field in ("actuator_gear", "actuator_ctrlrange", "actuator_ctrllimited",
+                  "actuator_forcerange", "actuator_dyntype", "actuator_gaintype",
+                  "actuator_biastype", "actuator_gainprm", "actuator_biasprm"):
+        assert np.array_equal(getattr(m, field), getattr(exported, field)), field

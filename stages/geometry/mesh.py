@@ -2,12 +2,34 @@
 RaycastingScene, mass properties from the closed surface (divergence theorem)."""
 from __future__ import annotations
 
+import os
+import sys
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 
 from stages.geometry.shapes import Shape
+
+
+@contextmanager
+def _quiet() -> Iterator[None]:
+    """The C++ readers behind open3d print their complaints about a bad file straight to
+    the process's stdout and stderr; the caller reports the failure in one line instead."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved + [null]:
+            os.close(fd)
 
 
 def mesh_mass_properties(vertices: np.ndarray, triangles: np.ndarray
@@ -46,12 +68,16 @@ class MeshShape(Shape):
         path = resolve_file(name)
         if path is None:
             raise FileNotFoundError(name)
-        mesh = o3d.io.read_triangle_mesh(str(path))
+        with _quiet():
+            mesh = o3d.io.read_triangle_mesh(str(path))
         v = np.asarray(mesh.vertices, dtype=float) * scale
         f = np.asarray(mesh.triangles, dtype=np.int64)
         if len(f) == 0:
-            raise ValueError(f"{path}: no triangles")
-        vol, c, _ = mesh_mass_properties(v, f)
+            raise ValueError(f"{path}: no triangles read from it")
+        with np.errstate(divide="ignore", invalid="ignore"):  # an open surface: volume 0
+            vol, c, _ = mesh_mass_properties(v, f)
+        if not abs(vol) > 1e-12 * max(float(np.abs(v).max()), 1e-300) ** 3:
+            raise ValueError(f"{path}: encloses no volume (not a closed surface)")
         if vol < 0:  # inward winding
             f = f[:, ::-1]
             vol, c, _ = mesh_mass_properties(v, f)

@@ -8,6 +8,8 @@ a sphere of ``tip_radius`` centred at the end of the last link, with a frame / s
 Inertias come from capsules of the hand's density. A joint's speed limit is the URDF's
 ``velocity``; MuJoCo has no speed or acceleration limit of its own, so the MJCF carries both
 as ``<custom><numeric name="<joint>_limits" data="v_max a_max"/>`` for a controller to read.
+Both carry the joints' torque limits: the URDF's ``effort``, and in the MJCF a torque actuator
+per joint coordinate (the simulation's, :func:`add_actuators`).
 """
 from __future__ import annotations
 
@@ -179,14 +181,33 @@ def add_hand(spec: Any, parent: Any, hand: Hand, pos: Any = (0.0, 0.0, 0.0),
     return palm
 
 
+def add_actuators(spec: Any, hand: Hand) -> None:
+    """A torque actuator per joint coordinate, ``<finger>_q<d>``, its control the
+    coordinate's torque within +-tau_max (N m), in the hand's coordinate order. A coupled
+    coordinate drives its first joint (the leader, angle ratio * q_d), so its joint torque is
+    tau_d / ratio; the coupling's equality carries the followers."""
+    import mujoco
+
+    for f in hand.fingers:
+        for d in range(f.dof):
+            lead = int(np.flatnonzero(f.source == d)[0])
+            spec.add_actuator(name=f"{f.name}_q{d}", target=f"{f.name}_j{lead}",
+                              trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                              gear=[1.0 / float(f.ratio[lead]), 0, 0, 0, 0, 0],
+                              ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                              ctrlrange=[-float(f.tau_max[d]), float(f.tau_max[d])])
+
+
 def to_mjcf(hand: Hand) -> str:
-    """The hand as MJCF, built with MuJoCo's MjSpec (the palm fixed to the world)."""
+    """The hand as MJCF, built with MuJoCo's MjSpec (the palm fixed to the world), with the
+    torque actuators the simulation drives it with (:func:`add_actuators`)."""
     import mujoco
 
     spec = mujoco.MjSpec()
     spec.modelname = hand.name
     spec.compiler.degree = False  # joint ranges in radians
     add_hand(spec, spec.worldbody, hand)
+    add_actuators(spec, hand)
     spec.compile()
     return spec.to_xml()
 

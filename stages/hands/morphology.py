@@ -175,17 +175,29 @@ class Hand:
                 quat = so3.from_rpy(np.radians(np.asarray(f.get("base_rpy_deg", [0, 0, 0]),
                                                           dtype=float)))
             deg = bool(f.get("limits_deg", False))
-            conv = np.radians if deg else np.asarray
+
+            def limit(name: str, default: float) -> np.ndarray:
+                # limits_deg converts the given limits; the default is one in radians
+                v = f.get(name)
+                if v is None:
+                    return np.asarray(default)
+                return np.radians(np.asarray(v, dtype=float)) if deg else np.asarray(v, float)
+
+            def value(name: str, default: Any) -> Any:
+                # a finger's own, else the hand-wide one, else the default
+                v = f.get(name)
+                return v if v is not None else (d.get(name) if d.get(name) is not None
+                                                else default)
+
             fingers.append(Finger(
                 name=str(f.get("name", f"finger{i}")), base_pos=f["base_pos"], base_quat=quat,
                 axes=f["axes"], lengths=f["lengths"],
-                q_min=conv(np.asarray(f.get("q_min", -np.pi), dtype=float)),
-                q_max=conv(np.asarray(f.get("q_max", np.pi), dtype=float)),
-                tau_max=f.get("tau_max", 1.0), v_max=f.get("v_max", V_MAX),
-                a_max=f.get("a_max", A_MAX),
-                tip_surface=str(f.get("tip_surface", d.get("tip_surface", "hemisphere"))),
-                link_radius=float(f.get("link_radius", 0.008)),
-                tip_radius=float(f.get("tip_radius", 0.01)), source=f.get("source"),
+                q_min=limit("q_min", -np.pi), q_max=limit("q_max", np.pi),
+                tau_max=value("tau_max", 1.0), v_max=value("v_max", V_MAX),
+                a_max=value("a_max", A_MAX),
+                tip_surface=str(value("tip_surface", "hemisphere")),
+                link_radius=float(value("link_radius", 0.008)),
+                tip_radius=float(value("tip_radius", 0.01)), source=f.get("source"),
                 ratio=f.get("ratio")))
         return cls(name=str(d.get("name", "hand")), fingers=fingers,
                    density=float(d.get("density", 1200.0)),

@@ -13,7 +13,7 @@ from stages.hands.morphology import A_MAX, V_MAX, Finger, Hand
 def dh_finger(name: str, rows: np.ndarray, q_min: np.ndarray, q_max: np.ndarray,
               base_pos: np.ndarray, base_quat: np.ndarray, tau_max: float,
               link_radius: float, tip_radius: float, v_max: float = V_MAX,
-              a_max: float = A_MAX) -> Finger:
+              a_max: float = A_MAX, tip_surface: str = "hemisphere") -> Finger:
     """A standard D-H chain (rows: theta offset, d, a, alpha; T_i = Rz(theta) Tz(d) Tx(a)
     Rx(alpha)) in this project's convention: joint i turns about Rx(A_{i-1}) z in the
     un-twisted frame of link i-1, where A_{i-1} is the sum of the previous alphas, and link i
@@ -28,7 +28,7 @@ def dh_finger(name: str, rows: np.ndarray, q_min: np.ndarray, q_max: np.ndarray,
     quat = so3.mul(base_quat, so3.from_axis_angle(np.array([0, 0, 1.0]), rows[0, 0]))
     return Finger(name=name, base_pos=base_pos, base_quat=quat, axes=axes, lengths=rows[:, 2],
                   q_min=q_min, q_max=q_max, tau_max=tau_max, link_radius=link_radius,
-                  tip_radius=tip_radius, v_max=v_max, a_max=a_max)
+                  tip_radius=tip_radius, v_max=v_max, a_max=a_max, tip_surface=tip_surface)
 
 
 def human_hand(cfg: Mapping[str, Any]) -> Hand:
@@ -45,7 +45,8 @@ def human_hand(cfg: Mapping[str, Any]) -> Hand:
             name, rows, np.radians(cfg["dh"]["q_min_deg"]), np.radians(cfg["dh"]["q_max_deg"]),
             base, so3.identity(), float(cfg.get("tau_max", 2.0)),
             float(cfg.get("link_radius", 0.008)), float(cfg.get("tip_radius", 0.008)),
-            float(cfg.get("v_max", V_MAX)), float(cfg.get("a_max", A_MAX))))
+            float(cfg.get("v_max", V_MAX)), float(cfg.get("a_max", A_MAX)),
+            str(cfg.get("tip_surface") or "hemisphere")))
     return Hand(name=str(cfg.get("name", "human")), fingers=fingers,
                 density=float(cfg.get("density", 1100.0)),
                 palm_radius=float(cfg.get("palm_radius", 0.5 * HB)),

@@ -1,85 +1,102 @@
 """Checks of the ``hand`` config node before any computation (named in the DAG's
-validators): every field against its schema, a reference hand must build and have a finger
-for every hand contact of the task."""
+validators): every field against its schema (:mod:`stages.hands.schema`), only the keys its
+kind of hand uses, consistent per-joint lists and joint ranges, and a reference hand must
+build and have a finger for every hand contact of the task."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional
+import math
+from typing import Any, Dict, List
 
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.errors import ConfigError
-from pipeline.schema import spec
 from pipeline.validate import check_node
+from stages.hands.schema import FINGER_DEFAULTS, KEYS, HandConfig
 
-POSITIVE = {"gt": 0.0}
-
-
-@dataclass
-class FingerConfig:
-    base_pos: List[float] = spec(length=3)
-    axes: List[List[float]] = spec(min_items=1)
-    lengths: List[float] = spec(min_items=1, items={"ge": 0.0})
-    name: Optional[str] = None
-    #: the finger's x axis (where it points at zero angles) and its z axis, palm frame
-    base_x: Optional[List[float]] = spec(None, length=3, nonzero=True)
-    base_z: Optional[List[float]] = spec(None, length=3, nonzero=True)
-    base_quat: Optional[List[float]] = spec(None, length=4, unit_quat=True)
-    base_rpy_deg: Optional[List[float]] = spec(None, length=3)
-    #: joint coupling: the coordinate each joint follows, and its ratio
-    source: Optional[List[int]] = None
-    ratio: Optional[List[float]] = None
-    limits_deg: bool = False
-    q_min: Optional[List[float]] = None
-    q_max: Optional[List[float]] = None
-    tau_max: Optional[List[float]] = spec(None, items=POSITIVE)
-    #: joint speed (rad/s) and acceleration (rad/s^2) limits per coordinate
-    v_max: Optional[List[float]] = spec(None, items=POSITIVE)
-    a_max: Optional[List[float]] = spec(None, items=POSITIVE)
-    link_radius: float = spec(0.008, gt=0.0)
-    tip_radius: float = spec(0.01, gt=0.0)
-    #: the fingertip's usable surface
-    tip_surface: Optional[str] = spec(None, choices=("hemisphere", "sphere"))
+#: where a designed hand's values come from instead
+DESIGNED_FROM = {name: f"stage.synthesis.{name}" for name in
+                 ("tau_max", "v_max", "a_max", "link_radius", "tip_radius", "density")}
+DESIGNED_FROM.update(palm_radius="task.base.radius", fingers="stage.synthesis (its design)",
+                     tip_surface="stage.synthesis (a hemisphere)")
+#: a revolute joint's range, in rad, lies within one turn either way
+TURN = 2.0 * math.pi
 
 
-@dataclass
-class DHTable:
-    theta_offset_deg: List[float] = spec(length=5)
-    alpha_deg: List[float] = spec(length=5)
-    q_min_deg: List[float] = spec(length=5)
-    q_max_deg: List[float] = spec(length=5)
+def _layout(hand: Dict[str, Any]) -> str:
+    if hand.get("kind", "designed") == "designed":
+        return "designed"
+    return "dh" if hand.get("builder") == "dh" else "fingers"
 
 
-@dataclass
-class DigitConfig:
-    #: segments (metacarpal, proximal, middle, distal) as fractions of the hand length
-    segments: List[float] = spec(min_items=3, items={"ge": 0.0})
-    #: base (x / hand breadth, y / hand length)
-    base: List[float] = spec(length=2)
+def _check_keys(hand: Dict[str, Any]) -> None:
+    """A key the hand's kind does not use is refused: it would change the cache key and
+    nothing else."""
+    layout = _layout(hand)
+    allowed = KEYS[layout]
+    for name in hand:
+        if name in allowed or name not in KEYS["fingers"] + KEYS["dh"]:
+            continue  # unknown keys are the schema's to name
+        if layout == "designed":
+            raise ConfigError(f"hand.{name}", "not used by a designed hand (kind: designed); "
+                              f"it comes from {DESIGNED_FROM.get(name, 'the synthesis')}")
+        if layout == "dh":
+            raise ConfigError(f"hand.{name}", "not used by a D-H hand (builder: dh), which "
+                              "builds its fingers from hand.digits and hand.dh")
+        raise ConfigError(f"hand.{name}", "not used by a hand with explicit fingers (it "
+                          "has no builder: dh)")
+    if layout == "fingers":
+        fingers = hand.get("fingers") or []
+        for name in FINGER_DEFAULTS:
+            if hand.get(name) is not None and fingers and all(
+                    f.get(name) is not None for f in fingers):
+                raise ConfigError(f"hand.{name}", "every finger sets its own; set "
+                                  f"hand.fingers.<i>.{name} instead", hand[name])
 
 
-@dataclass
-class HandConfig:
-    name: str = spec(pattern=r"[A-Za-z0-9_.-]{1,64}")
-    kind: str = spec(choices=("designed", "reference"))
-    #: the DAG stage that provides this hand
-    stage: str = spec(pattern=r"[A-Za-z0-9_]{1,64}")
-    notes: str = ""
-    density: Optional[float] = spec(None, gt=0.0)
-    palm_radius: Optional[float] = spec(None, gt=0.0)
-    fingers: Optional[List[FingerConfig]] = None
-    #: the human hand of 003: Denavit-Hartenberg digits scaled by length and breadth
-    builder: Optional[str] = spec(None, choices=("dh",))
-    hand_length: Optional[float] = spec(None, gt=0.0)
-    hand_breadth: Optional[float] = spec(None, gt=0.0)
-    link_radius: Optional[float] = spec(None, gt=0.0)
-    tip_radius: Optional[float] = spec(None, gt=0.0)
-    tau_max: Optional[float] = spec(None, gt=0.0)
-    v_max: Optional[float] = spec(None, gt=0.0)
-    a_max: Optional[float] = spec(None, gt=0.0)
-    tip_surface: Optional[str] = spec(None, choices=("hemisphere", "sphere"))
-    dh: Optional[DHTable] = None
-    digits: Optional[Dict[str, DigitConfig]] = None
+def _coordinates(f: Dict[str, Any]) -> int:
+    """Independent joint coordinates of a coupled finger (``source`` names them)."""
+    src = f.get("source")
+    return len(set(src)) if src else len(f["axes"])
+
+
+def _check_ranges(key: str, lo: List[float], hi: List[float], deg: bool, unit: str) -> None:
+    for j, (a, b) in enumerate(zip(lo, hi)):
+        if not a < b:
+            raise ConfigError(f"{key}q_max{unit}[{j}]", f"must be > q_min{unit}[{j}] ({a})", b)
+        for name, v in ((f"q_min{unit}", a), (f"q_max{unit}", b)):
+            rad = math.radians(v) if deg else v
+            if abs(rad) > TURN + 1e-9:
+                raise ConfigError(f"{key}{name}[{j}]", "must be within one turn (+-360 deg, "
+                                  "+-6.283 rad)" + ("" if deg else "; without limits_deg: "
+                                                    "true the limits are in radians"), v)
+
+
+def _check_finger(i: int, f: Dict[str, Any]) -> None:
+    key = f"hand.fingers[{i}]."
+    k = len(f["axes"])
+    for name in ("lengths", "source", "ratio"):
+        v = f.get(name)
+        if v is not None and len(v) != k:
+            raise ConfigError(key + name, f"one value per joint ({k})", v)
+    src = f.get("source")
+    if src is not None and sorted(set(src)) != list(range(len(set(src)))):
+        raise ConfigError(key + "source", "the joints' coordinates must be numbered "
+                          f"0..{len(set(src)) - 1} with none left out", src)
+    for j, r in enumerate(f.get("ratio") or []):
+        if r == 0:
+            raise ConfigError(f"{key}ratio[{j}]", "must be nonzero (a joint turns with its "
+                              "coordinate)", r)
+    n = _coordinates(f)
+    for name in ("q_min", "q_max", "tau_max", "v_max", "a_max"):
+        v = f.get(name)
+        if v is not None and len(v) != n:
+            raise ConfigError(key + name, f"one value per joint coordinate ({n})", v)
+    q_min, q_max = f.get("q_min"), f.get("q_max")
+    if q_min is not None or q_max is not None:
+        deg = bool(f.get("limits_deg"))
+        lo = q_min if q_min is not None else [-180.0 if deg else -math.pi] * n
+        hi = q_max if q_max is not None else [180.0 if deg else math.pi] * n
+        _check_ranges(key, lo, hi, deg, "")
 
 
 def check_hand(cfg: DictConfig) -> None:
@@ -88,35 +105,21 @@ def check_hand(cfg: DictConfig) -> None:
     if kind not in ("designed", "reference"):
         raise ConfigError("hand.kind", "allowed: designed, reference", kind)
     check_node(HandConfig, hand, "hand")
+    _check_keys(hand)
     if kind != "reference":
         return
     if hand.get("builder") == "dh":
         for name in ("hand_length", "hand_breadth", "dh", "digits"):
             if hand.get(name) is None:
                 raise ConfigError(f"hand.{name}", "required for a D-H hand (builder: dh)")
+        if not hand["digits"]:
+            raise ConfigError("hand.digits", "needs at least 1 digit")
+        dh = hand["dh"]
+        _check_ranges("hand.dh.", dh["q_min_deg"], dh["q_max_deg"], True, "_deg")
     elif hand.get("fingers") is None:
         raise ConfigError("hand.fingers", "required for a reference hand (a list of fingers)")
     for i, f in enumerate(hand.get("fingers") or []):
-        k = len(f["axes"])
-        if len(f["lengths"]) != k:
-            raise ConfigError(f"hand.fingers[{i}].lengths", f"one length per joint ({k})",
-                              f["lengths"])
-        for name in ("v_max", "a_max", "tau_max"):
-            v = f.get(name)
-            if v is not None and len(v) != _coordinates(f):
-                raise ConfigError(f"hand.fingers[{i}].{name}",
-                                  f"one value per coordinate ({_coordinates(f)})", v)
-        for name in ("q_min", "q_max"):  # per joint, or per coordinate of a coupled finger
-            v = f.get(name)
-            if v is not None and len(v) not in (k, _coordinates(f)):
-                raise ConfigError(f"hand.fingers[{i}].{name}",
-                                  f"one value per joint ({k}) or per coordinate "
-                                  f"({_coordinates(f)})", v)
-        if f.get("q_min") is not None and f.get("q_max") is not None:
-            for j, (lo, hi) in enumerate(zip(f["q_min"], f["q_max"])):
-                if not lo < hi:
-                    raise ConfigError(f"hand.fingers[{i}].q_max[{j}]",
-                                      f"must be > q_min[{j}] ({lo})", hi)
+        _check_finger(i, f)
     from stages.hands.reference import load
 
     try:
@@ -128,9 +131,3 @@ def check_hand(cfg: DictConfig) -> None:
     if len(built.fingers) < contacts:
         raise ConfigError("hand.fingers", f"the task has {contacts} hand contacts and each "
                           f"needs a finger of its own; the hand has {len(built.fingers)}")
-
-
-def _coordinates(f: Dict[str, Any]) -> int:
-    """Independent joint coordinates of a coupled finger (``source`` names them)."""
-    src = f.get("source")
-    return len(set(src)) if src else len(f["axes"])

@@ -25,7 +25,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from stages.geometry import so3
-from stages.hands.export import add_hand
+from stages.hands.export import add_actuators, add_hand
 from stages.hands.morphology import Hand
 
 #: the object's body and geom names, the table's, and the weld that holds the object in place
@@ -129,17 +129,7 @@ def build_scene(hand: Hand, base_p: np.ndarray, base_q: np.ndarray, shape: Any, 
     add_hand(spec, spec.worldbody, hand, base_p, base_q)
     for a, b in _excluded_pairs(hand):
         spec.add_exclude(bodyname1=a, bodyname2=b)
-    for f in hand.fingers:
-        for d in range(f.dof):
-            joints = np.flatnonzero(f.source == d)
-            lead = int(joints[0])
-            # the coordinate's torque tau_d moves the leader joint (angle ratio * q_d): its
-            # joint torque is tau_d / ratio; the equality carries the followers
-            spec.add_actuator(name=f"{f.name}_q{d}", target=f"{f.name}_j{lead}",
-                              trntype=mujoco.mjtTrn.mjTRN_JOINT,
-                              gear=[1.0 / float(f.ratio[lead]), 0, 0, 0, 0, 0],
-                              ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
-                              ctrlrange=[-float(f.tau_max[d]), float(f.tau_max[d])])
+    add_actuators(spec, hand)
     body = spec.worldbody.add_body(name=OBJECT, pos=[float(v) for v in object_pos],
                                    quat=_w_first(object_quat))
     body.add_freejoint(name=OBJECT)

@@ -5,6 +5,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.errors import ConfigError
+from pipeline.schema import MESH_SAYS
 from stages.geometry.shapes import make_shape
 
 #: initial contacts must lie on the object surface within this distance (m)
@@ -17,8 +18,8 @@ def check_task(cfg: DictConfig) -> None:
     try:
         shape = make_shape(obj)
     except (OSError, ValueError) as exc:
-        raise ConfigError("object.mesh", f"cannot be read as a triangle mesh ({exc})",
-                          obj.get("mesh")) from None
+        raise ConfigError("object.mesh", f"cannot be read as a triangle mesh ({exc}); "
+                          + MESH_SAYS, obj.get("mesh")) from None
     for key in ("contacts", "environment_contacts"):
         pts = task.get(key) or []
         if not pts:
