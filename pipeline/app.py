@@ -97,6 +97,11 @@ def _list_index(overrides: Sequence[str], key: str, child: str) -> str:
     return key
 
 
+def _within(key: str, parent: str) -> bool:
+    """``key`` is ``parent`` or lies inside it (``a.b`` and ``a.b[0].c`` are in ``a.b``)."""
+    return key == parent or key.startswith(parent + ".") or key.startswith(parent + "[")
+
+
 def explain(exc: BaseException, overrides: Sequence[str] = ()) -> str:
     """One line, naming the key (and the file, for an error in a config file), for an error
     Hydra, OmegaConf or YAML raised while composing."""
@@ -133,8 +138,10 @@ def explain(exc: BaseException, overrides: Sequence[str] = ()) -> str:
     msg = str(getattr(cause, "msg", None) or cause).strip().splitlines()
     first = msg[0] if msg else type(cause).__name__
     suffix = f" (in {in_file.group(1)})" if in_file else ""
-    if overridden and full_key and not full_key.startswith(overridden.group(1)) \
-            and not overridden.group(1).startswith(full_key + "."):
+    # the override's key as OmegaConf names it (list items as [i])
+    target = re.sub(r"\.(\d+)(?=\.|$)", r"[\1]", overridden.group(1)) if overridden else ""
+    if overridden and full_key and not _within(full_key, target) \
+            and not _within(target, full_key):
         # a key inside a structured value of the override (a motion segment)
         full_key = _list_index(overrides, overridden.group(1), full_key) + "." + full_key
     if not full_key:
@@ -147,7 +154,14 @@ def explain(exc: BaseException, overrides: Sequence[str] = ()) -> str:
         except Exception:
             options = []
         name = full_key.rsplit(".", 1)[-1]
-        return f"config error: {full_key}: unknown key{did_you_mean(name, options)}{suffix}"
+        hint = did_you_mean(name, options)
+        if not hint and full_key == target and "not in struct" in first \
+                and outer.startswith("Could not override"):
+            # an open node (no structured schema): Hydra overrides only the keys its files
+            # give; + adds one, which the node's own schema then checks
+            hint = (f" in the composed config (+{overridden.group(1)}=... adds a key its "
+                    "schema allows)")
+        return f"config error: {full_key}: unknown key{hint}{suffix}"
     conv = re.match(r"Value '(.*)' of type '(\w+)' could not be converted to (\w+)", first)
     if conv:
         want = {"Float": "a number", "Integer": "an integer", "Boolean": "true or false"}.get(

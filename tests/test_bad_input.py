@@ -127,6 +127,12 @@ CASES = [
      "hand.fingers[0].q_min[0]: must be within one turn"),
     (["hand=human", "hand.dh.q_min_deg=[70,-25,0,-10,-15]"], "hand.dh.q_max_deg[0]: must be > "
                                                              "q_min_deg[0] (70)"),
+    # a key the hand's file does not give is added with +
+    (["hand=dlr2", "hand.fingers.0.tip_surface=sphere"], "hand.fingers[0].tip_surface: unknown "
+     "key in the composed config (+hand.fingers.0.tip_surface=... adds a key its schema"),
+    # the stage that provides the hand runs for its kind
+    (["hand=dlr2", "hand.stage=synthesis"], "hand.stage: the stage that provides a reference "
+                                            "hand; allowed: motion, floating, reference_hand"),
     # misspelt options of every group
     (["hand=dlr"], "hand: allowed: designed, dlr2, human, karlsruhe; did you mean 'dlr2'?"),
     (["profile=cii"], "profile: allowed: ci, full; did you mean 'ci'?"),

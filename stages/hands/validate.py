@@ -10,7 +10,7 @@ from typing import Any, Dict, List
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.errors import ConfigError
-from pipeline.validate import check_node
+from pipeline.validate import check_node, did_you_mean
 from stages.hands.schema import FINGER_DEFAULTS, KEYS, HandConfig
 
 #: where a designed hand's values come from instead
@@ -51,6 +51,20 @@ def _check_keys(hand: Dict[str, Any]) -> None:
                     f.get(name) is not None for f in fingers):
                 raise ConfigError(f"hand.{name}", "every finger sets its own; set "
                                   f"hand.fingers.<i>.{name} instead", hand[name])
+
+
+def _check_provider(cfg: DictConfig, hand: Dict[str, Any]) -> None:
+    """``hand.stage`` names a stage the DAG runs for this kind of hand (the stages that need
+    the hand name it through ``${hand.stage}``)."""
+    stages = OmegaConf.to_container(cfg.pipeline, resolve=True).get("stages") or {}
+    raw = OmegaConf.to_container(cfg.pipeline, resolve=False).get("stages") or {}
+    enabled = [n for n, s in stages.items() if s.get("enabled", True)]
+    if not any("${hand.stage}" in (raw[n].get("needs") or []) for n in enabled):
+        return  # a DAG without a hand (floating_grasp)
+    name = hand.get("stage")
+    if name is not None and name not in enabled:
+        raise ConfigError("hand.stage", f"the stage that provides a {hand.get('kind')} hand; "
+                          "allowed: " + ", ".join(enabled) + did_you_mean(name, enabled), name)
 
 
 def _coordinates(f: Dict[str, Any]) -> int:
@@ -106,6 +120,7 @@ def check_hand(cfg: DictConfig) -> None:
         raise ConfigError("hand.kind", "allowed: designed, reference", kind)
     check_node(HandConfig, hand, "hand")
     _check_keys(hand)
+    _check_provider(cfg, hand)
     if kind != "reference":
         return
     if hand.get("builder") == "dh":
