@@ -6,9 +6,10 @@ and enforced by :mod:`pipeline.validate`, so that the rule and the field stay si
 
 Metadata keys: ``gt``/``ge``/``lt``/``le`` (numbers), ``length`` (lists), ``min_items``,
 ``choices``, ``pattern`` (strings, with ``pattern_says`` as the message), ``unit_quat``,
-``nonzero`` (vector), ``numbers`` (a list of numbers), ``file`` (must exist), ``items``
-(checks applied to each element of a list), ``values`` (to each value of a mapping),
-``file_says`` (what the file must be, added to its message), ``schema`` (an optional node typed Any for composition, checked against this dataclass). Every
+``nonzero`` (vector), ``numbers`` (a list of numbers), ``file`` (must exist, with
+``file_says`` saying what it must be), ``items`` (checks applied to each element of a list),
+``values`` (to each value of a mapping), ``schema`` (an optional node typed Any for
+composition, checked against this dataclass). Every
 float anywhere in the config must be finite, and no node may carry a key its schema does not
 declare.
 """

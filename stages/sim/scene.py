@@ -1,7 +1,8 @@
 """The MuJoCo scene of a task: the hand (stages.hands.export.add_hand: capsule links, sphere
-tips, the joints' ranges and couplings) with a torque actuator per coordinate, the object as a
-free body with the task's mass, inertia and shape, the table if the task has one, gravity and
-friction as the task says; built with MjSpec.
+tips, the joints' ranges and couplings) with a torque actuator per coordinate (add_actuators,
+as the exported hand.xml has them), the object as a free body with the task's mass, inertia
+and shape, the table if the task has one, gravity and friction as the task says; built with
+MjSpec.
 
 Contact settings for manipulation (``stage.simulate.scene``): elliptic friction cones (the
 planner's cones are exact circles), noslip iterations (MuJoCo's soft contacts otherwise creep
