@@ -191,6 +191,25 @@ def test_a_bad_mesh_file_says_what_a_mesh_must_be(tmp_path, name):
     assert not outputs.exists()
 
 
+def test_contacts_off_a_mesh_say_where_its_centroid_is_in_the_file(tmp_path):
+    """Contacts written in the mesh file's coordinates miss the re-centred object frame."""
+    corners = [(x, y, z) for x in (0.08, 0.12) for y in (-0.02, 0.02) for z in (-0.02, 0.02)]
+    faces = [(1, 3, 4, 2), (5, 6, 8, 7), (1, 2, 6, 5), (3, 7, 8, 4), (1, 5, 7, 3), (2, 4, 8, 6)]
+    obj = "".join(f"v {x} {y} {z}\n" for x, y, z in corners) + "".join(
+        f"f {a} {b} {c}\nf {a} {c} {d}\n" for a, b, c, d in faces)
+    (tmp_path / "box.obj").write_text(obj)
+    outputs = tmp_path / "outputs"
+    res = run_pipeline_cli(outputs, "task=sphere_translate", "object=mesh_sphere",
+                           f"object.mesh={tmp_path / 'box.obj'}",
+                           "task.contacts=[[0.12,0,0],[0.08,0,0]]", fixture=False)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    (line,) = res.stderr.strip().splitlines()
+    assert line.startswith("config error: task.contacts[0]: must lie on the mesh surface"), line
+    assert "re-centred on its centroid, at (0.1, 0, 0) m in the file" in line, line
+    assert "it is 100.00 mm outside" in line, line
+    assert not outputs.exists()
+
+
 #: task files with a bad type, an unknown key, and a YAML syntax error
 TASK_FILES = {
     "bad_types": "task:\n  name: bad_types\n  dt: fast\n",

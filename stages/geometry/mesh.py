@@ -56,6 +56,8 @@ class MeshShape(Shape):
     vertices: np.ndarray  # object frame (centroid at the origin)
     triangles: np.ndarray
     source: str = ""
+    #: where the object frame's origin (the centroid) is in the file's coordinates (m)
+    centroid_in_file: np.ndarray = field(default_factory=lambda: np.zeros(3))
     kind = "mesh"
     _scene: Any = field(default=None, repr=False)
 
@@ -81,7 +83,7 @@ class MeshShape(Shape):
         if vol < 0:  # inward winding
             f = f[:, ::-1]
             vol, c, _ = mesh_mass_properties(v, f)
-        return cls(v - c, f, str(path))
+        return cls(v - c, f, str(path), c)
 
     @property
     def scene(self) -> Any:

@@ -30,7 +30,7 @@ def check_task(cfg: DictConfig) -> None:
                 raise ConfigError(
                     f"task.{key}[{i}]",
                     f"must lie on the {obj['shape']} surface within {SURFACE_TOL * 1e3:g} mm "
-                    f"(object frame); it is {di * 1e3:.2f} mm "
+                    f"(object frame{_origin(shape)}); it is {di * 1e3:.2f} mm "
                     + ("outside" if di > 0 else "inside"), pts[i])
     if task.get("table") is not None:
         # the object must not start below the table
@@ -45,6 +45,16 @@ def check_task(cfg: DictConfig) -> None:
             if low < -SURFACE_TOL:
                 raise ConfigError("task.start.pos", "environment contacts start "
                                   f"{-low * 1e3:.2f} mm below the table", task["start"]["pos"])
+
+
+def _origin(shape: object) -> str:
+    """Where a mesh's object frame is: contacts given in the file's coordinates miss it."""
+    c = getattr(shape, "centroid_in_file", None)
+    if c is None:
+        return ""
+    at = ", ".join(f"{v:.4g}" for v in np.where(np.abs(c) < 1e-9, 0.0, c))
+    return (f"; the mesh is re-centred on its centroid, at ({at}) m in the file after "
+            f"object.mesh_scale, and reaches {shape.bounding_radius() * 1e3:.6g} mm from it")
 
 
 def check_inertia(cfg: DictConfig) -> None:
