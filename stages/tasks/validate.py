@@ -5,6 +5,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.errors import ConfigError
+from pipeline.schema import MESH_SAYS
 from stages.geometry.shapes import make_shape
 
 #: initial contacts must lie on the object surface within this distance (m)
@@ -17,8 +18,8 @@ def check_task(cfg: DictConfig) -> None:
     try:
         shape = make_shape(obj)
     except (OSError, ValueError) as exc:
-        raise ConfigError("object.mesh", f"cannot be read as a triangle mesh ({exc})",
-                          obj.get("mesh")) from None
+        raise ConfigError("object.mesh", f"cannot be read as a triangle mesh ({exc}); "
+                          + MESH_SAYS, obj.get("mesh")) from None
     for key in ("contacts", "environment_contacts"):
         pts = task.get(key) or []
         if not pts:
@@ -29,7 +30,7 @@ def check_task(cfg: DictConfig) -> None:
                 raise ConfigError(
                     f"task.{key}[{i}]",
                     f"must lie on the {obj['shape']} surface within {SURFACE_TOL * 1e3:g} mm "
-                    f"(object frame); it is {di * 1e3:.2f} mm "
+                    f"(object frame{_origin(shape)}); it is {di * 1e3:.2f} mm "
                     + ("outside" if di > 0 else "inside"), pts[i])
     if task.get("table") is not None:
         # the object must not start below the table
@@ -44,6 +45,16 @@ def check_task(cfg: DictConfig) -> None:
             if low < -SURFACE_TOL:
                 raise ConfigError("task.start.pos", "environment contacts start "
                                   f"{-low * 1e3:.2f} mm below the table", task["start"]["pos"])
+
+
+def _origin(shape: object) -> str:
+    """Where a mesh's object frame is: contacts given in the file's coordinates miss it."""
+    c = getattr(shape, "centroid_in_file", None)
+    if c is None:
+        return ""
+    at = ", ".join(f"{v:.4g}" for v in np.where(np.abs(c) < 1e-9, 0.0, c))
+    return (f"; the mesh is re-centred on its centroid, at ({at}) m in the file after "
+            f"object.mesh_scale, and reaches {shape.bounding_radius() * 1e3:.6g} mm from it")
 
 
 def check_inertia(cfg: DictConfig) -> None:
