@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from stages.contact import bars as B
+from stages.hands.bars import KEYFRAME_LIMIT_TOL, KEYFRAME_PENETRATION_TOL
 
 
 def _rows(check: str, *items: tuple[str, str, Any]) -> list[dict[str, Any]]:
@@ -39,7 +40,8 @@ def bars(config: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
                ("table_power_max", "<=", B.TABLE_POWER_MAX)),
     ]
     synthesis = _rows("valid", ("tracking_max", "<=", synth.get("track_tol")),
-                      ("penetration_max", "<=", 1e-3), ("joint_limit_violation", "<=", 0.01),
+                      ("penetration_max", "<=", KEYFRAME_PENETRATION_TOL),
+                      ("joint_limit_violation", "<=", KEYFRAME_LIMIT_TOL),
                       ("controllability_max", "<=", synth.get("ratio_tol")))
     whole_hand = [
         *_rows("valid_balance", ("ne_force_max", "<=", "ne_force_bound"),

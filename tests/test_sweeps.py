@@ -160,3 +160,42 @@ def test_failed_trials_do_not_end_an_optuna_sweep(tmp_path):
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     assert res.stdout.count("objective c.value = inf (worst value: stage c failed)") == 2
     assert _study(outputs)["best_value"] == float("inf")
+
+
+def test_an_optuna_sweep_over_a_synthesis_weight_on_dask(tmp_path):
+    """The real thing, small: four trials of the synthesis weight jacNull on sphere_translate
+    under profile=ci, two at a time on the local cluster, minimising the designed hand's
+    worst controllability ratio; the floating plan all trials share is computed once."""
+    import yaml
+
+    outputs = tmp_path / "out"
+    args = [sys.executable, "-m", "pipeline", "-m", f"paths.outputs={outputs}",
+            "hydra/sweeper=optuna", "hydra/launcher=dask", "hydra.sweeper.n_trials=4",
+            "hydra.sweeper.n_jobs=2", "hydra.sweeper.sampler.seed=0",
+            "hydra.sweeper.params.stage.synthesis.weights.jacNull=interval(1.0,100.0)",
+            "task=sphere_translate", "profile=ci", "until=synthesis",
+            "objective=synthesis.controllability_max", "hydra.launcher.progress=false"]
+    res = subprocess.run(args, cwd=REPO, env=env_with(), capture_output=True, text=True,
+                         timeout=600)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    runs = sorted((outputs / "runs").iterdir())
+    assert len(runs) == 4
+    tried, values, floating = [], [], set()
+    for run in runs:
+        cfg = yaml.safe_load((run / "config.yaml").read_text())
+        tried.append(cfg["stage"]["synthesis"]["weights"]["jacNull"])
+        manifest = json.loads((run / "manifest.json").read_text())
+        floating.add(manifest["stages"]["floating"]["key"])
+        metrics = Path(manifest["stages"]["synthesis"]["path"]) / "metrics.json"
+        values.append(float(json.loads(metrics.read_text())["controllability_max"]))
+    assert len(set(tried)) == 4 and all(1.0 <= w <= 100.0 for w in tried)
+    assert len(floating) == 1
+    states = [json.loads((r / "manifest.json").read_text())["stages"]["floating"]["state"]
+              for r in runs]
+    assert states.count("computed") == 1, states
+    (found,) = (outputs / "multirun").glob("*/optimization_results.yaml")
+    study = yaml.safe_load(found.read_text())
+    best = values.index(min(values))
+    assert study["best_value"] == pytest.approx(values[best], rel=1e-12)
+    assert study["best_params"]["stage.synthesis.weights.jacNull"] == pytest.approx(
+        tried[best], rel=1e-12)

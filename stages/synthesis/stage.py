@@ -17,6 +17,7 @@ import numpy as np
 from pipeline.errors import StageFailed
 from pipeline.progress import counter
 from stages.geometry import so3
+from stages.hands.bars import KEYFRAME_LIMIT_TOL, KEYFRAME_PENETRATION_TOL
 from stages.hands.export import write as write_hand
 from stages.hands.kinematics import hand_fk
 from stages.nodes import stage_nodes
@@ -120,7 +121,7 @@ def run(ctx: Any) -> dict[str, Any]:
         metrics[f"tracking_finger{i}"] = best.tracking[i]
         metrics[f"controllability_finger{i}"] = best.ratio[i]
     ok = (metrics["tracking_max"] <= float(params["track_tol"])
-          and pen <= 1e-3 and viol <= 0.01
+          and pen <= KEYFRAME_PENETRATION_TOL and viol <= KEYFRAME_LIMIT_TOL
           and metrics["controllability_max"] <= float(params["ratio_tol"]))
     metrics["valid"] = bool(ok)
     if not ok:
