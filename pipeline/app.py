@@ -407,19 +407,25 @@ def sweeper_params_as_overrides(args: Sequence[str]) -> list[str]:
     return out
 
 
-def main() -> None:
-    """Plain overrides run directly on the composed config (one composition, nothing written
-    before validation); flags (``-m``, ``--cfg``, ``--help``, ...) go through Hydra's app,
-    after :func:`precheck`."""
+def entry(args: Sequence[str]) -> int:
+    """The command line ``python -m pipeline ARGS``, returning its exit code. Plain overrides
+    run directly on the composed config (one composition, nothing written before
+    validation); flags (``-m``, ``--cfg``, ``--help``, ...) go through Hydra's app, after
+    :func:`precheck` (Hydra's app may end the process itself)."""
     from pipeline import logs
 
-    args = sys.argv[1:]
+    args = list(args)
     if _plain_run(args):
         logs.console()  # Hydra's app configures logging itself (hydra/job_logging)
-        sys.exit(run_plain(args))
+        return run_plain(args)
     args = sweeper_params_as_overrides(args)
     code = precheck(args)
     if code:
-        sys.exit(code)
+        return code
     sys.argv[1:] = args
     hydra_main()
+    return 0
+
+
+def main() -> None:
+    sys.exit(entry(sys.argv[1:]))

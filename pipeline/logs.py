@@ -79,7 +79,11 @@ def console(level: int = logging.INFO) -> None:
     Python warnings are logged too. The project's loggers do not propagate further, so a
     root handler someone else installed does not print each line twice."""
     logging.captureWarnings(True)
+    if any(getattr(h, "console", False) for h in logging.getLogger(NAMES[0]).handlers):
+        return  # already set up (the command line's entry called again in one process)
     handlers = _handlers()
+    for h in handlers:
+        h.console = True  # type: ignore[attr-defined]
     for lg, _, _ in _attach(handlers, level):
         lg.propagate = False
     warnings_logger = logging.getLogger("py.warnings")

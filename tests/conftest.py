@@ -82,3 +82,42 @@ def catalogue_outputs(tmp_path_factory) -> Path:
     that a stage any of them computed is a cache hit for the others (the regression runs
     first and computes the catalogue)."""
     return tmp_path_factory.mktemp("catalogue")
+
+
+#: runs ``pipeline.app.entry`` (what ``python -m pipeline`` runs) once per argument list, in
+#: one process, each call's stdout, stderr and exit code captured apart
+_BATCH = r"""
+import contextlib, io, json, sys, traceback
+from pipeline.app import entry
+cases = json.loads(open(sys.argv[1]).read())
+out = []
+for args in cases:
+    o, e = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(o), contextlib.redirect_stderr(e):
+        try:
+            code = entry(args)
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+        except BaseException:
+            traceback.print_exc()
+            code = -1
+    out.append({"code": code, "stdout": o.getvalue(), "stderr": e.getvalue()})
+open(sys.argv[2], "w").write(json.dumps(out))
+"""
+
+
+def cli_batch(cases: list[list[str]], work: Path, timeout: float = 600
+              ) -> list[subprocess.CompletedProcess]:
+    """The command line for many argument lists at the cost of one interpreter start: each
+    list goes through the same entry point as ``python -m pipeline <args>`` (the exit code is
+    what the process would exit with). For bad input, which stops before anything runs."""
+    import json
+
+    work.mkdir(parents=True, exist_ok=True)
+    (work / "cases.json").write_text(json.dumps(cases))
+    res = subprocess.run([sys.executable, "-c", _BATCH, str(work / "cases.json"),
+                          str(work / "results.json")], cwd=REPO, env=env_with(),
+                         capture_output=True, text=True, timeout=timeout)
+    assert res.returncode == 0, res.stderr[-3000:]
+    return [subprocess.CompletedProcess(args, r["code"], r["stdout"], r["stderr"])
+            for args, r in zip(cases, json.loads((work / "results.json").read_text()))]

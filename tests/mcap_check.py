@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 from google.protobuf import descriptor_pb2, descriptor_pool, json_format, message_factory
+from google.protobuf.descriptor import FieldDescriptor
 from mcap.reader import make_reader
 
 #: topic -> official schema, as the project writes them
@@ -86,6 +87,75 @@ def check_schema(schema: Any, topic: str) -> None:
     assert not differ, f"{topic}: {differ} differ from the official {schema.name}"
 
 
+_INT64 = {FieldDescriptor.TYPE_INT64, FieldDescriptor.TYPE_UINT64, FieldDescriptor.TYPE_SINT64,
+          FieldDescriptor.TYPE_FIXED64, FieldDescriptor.TYPE_SFIXED64}
+#: protobuf's own types that its JSON mapping writes in a form of their own
+_WELL_KNOWN = ("google.protobuf.",)
+
+
+def _repeated(f: FieldDescriptor) -> bool:
+    rep = getattr(f, "is_repeated", None)  # protobuf 6.31 on; ``label`` before
+    return bool(rep) if rep is not None else f.label == FieldDescriptor.LABEL_REPEATED
+
+
+def _real(v: float) -> Any:
+    if v != v:
+        return "NaN"
+    if v in (float("inf"), float("-inf")):
+        return "Infinity" if v > 0 else "-Infinity"
+    return v
+
+
+def _converter(f: FieldDescriptor) -> Any:
+    """How protobuf's JSON mapping writes one value of the field."""
+    import base64
+
+    if f.type == FieldDescriptor.TYPE_MESSAGE:
+        return as_dict
+    if f.type in _INT64:
+        return str
+    if f.type == FieldDescriptor.TYPE_ENUM:
+        names = {v.number: v.name for v in f.enum_type.values}
+        return lambda v: names.get(v, v)
+    if f.type == FieldDescriptor.TYPE_DOUBLE:
+        return _real
+    if f.type == FieldDescriptor.TYPE_FLOAT:
+        return lambda v: _real(v) if isinstance(_real(v), str) else \
+            json_format.type_checkers.ToShortestFloat(v)
+    if f.type == FieldDescriptor.TYPE_BYTES:
+        return lambda v: base64.b64encode(v).decode("utf-8")
+    return None  # strings, bools, 32-bit integers: as they are
+
+
+@lru_cache(maxsize=None)
+def _plan(desc: Any) -> tuple[tuple[str, bool, bool, Any], ...]:
+    """Per field of a message type: name, repeated, whether it is left out when unset, and
+    its value's converter (None: the value as it is)."""
+    return tuple((f.name, _repeated(f), bool(f.has_presence) and not _repeated(f),
+                  _converter(f)) for f in desc.fields)
+
+
+def as_dict(msg: Any) -> dict:
+    """The message as protobuf's JSON mapping gives it (``json_format.MessageToDict`` with
+    field names as in the schema and every field printed), several times faster: a replay's
+    scenes hold tens of thousands of small messages (the object's triangles), which the
+    catalogue's check reads whole."""
+    desc = msg.DESCRIPTOR
+    if desc.full_name.startswith(_WELL_KNOWN):
+        return json_format.MessageToDict(msg, preserving_proto_field_name=True,
+                                         always_print_fields_with_no_presence=True)
+    out: dict[str, Any] = {}
+    for name, repeated, presence, conv in _plan(desc):
+        if presence and not msg.HasField(name):
+            continue  # an unset field with presence (a message, an optional) is left out
+        v = getattr(msg, name)
+        if repeated:
+            out[name] = [conv(x) for x in v] if conv is not None else list(v)
+        else:
+            out[name] = conv(v) if conv is not None else v
+    return out
+
+
 def decode(schema: Any, data: bytes) -> dict:
     """A message decoded with the schema stored in the file, and checked against the official
     class: it parses, and carries no field the official schema lacks."""
@@ -96,8 +166,7 @@ def decode(schema: Any, data: bytes) -> dict:
     bare.DiscardUnknownFields()
     assert bare.SerializeToString(deterministic=True) == ref.SerializeToString(
         deterministic=True), f"{schema.name}: fields unknown to the official schema"
-    return json_format.MessageToDict(msg, preserving_proto_field_name=True,
-                                     always_print_fields_with_no_presence=True)
+    return as_dict(msg)
 
 
 def read_messages(path: Path) -> list[tuple[str, str, dict]]:

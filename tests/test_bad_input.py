@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import REPO, env_with, pipeline_args, run_pipeline_cli
+from tests.conftest import REPO, cli_batch, env_with, pipeline_args, run_pipeline_cli
 
 CASES = [
     (["task=nope"], "task"),
@@ -145,10 +145,28 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize("overrides,key", CASES, ids=[c[1] + ":" + c[0][-1] for c in CASES])
-def test_bad_input_exits_2_with_one_line(tmp_path, overrides, key):
-    outputs = tmp_path / "outputs"
-    res = run_pipeline_cli(outputs, *overrides, fixture=False)
+@pytest.fixture(scope="module")
+def cli(tmp_path_factory: pytest.TempPathFactory):
+    """Every single-run and multirun case of this module through the command line's entry
+    point, in one interpreter (each with an outputs folder of its own): ``cli(i, kind)`` is
+    case ``i``'s result and that folder."""
+    root = tmp_path_factory.mktemp("cli")
+    runs = [(("case", i), [f"paths.outputs={root / f'case{i}'}", *ov])
+            for i, (ov, _) in enumerate(CASES)]
+    runs += [(("option", i), [f"paths.outputs={root / f'option{i}'}", ov])
+             for i, (ov, _) in enumerate(OPTIONS)]
+    runs += [(("multirun", i), ["-m", f"paths.outputs={root / f'multirun{i}'}", *ov,
+                                "until=motion"])
+             for i, (ov, _) in enumerate(MULTIRUN_CASES)]
+    results = cli_batch([args for _, args in runs], root / "batch")
+    by_case = {case: res for (case, _), res in zip(runs, results)}
+    return lambda kind, i: (by_case[(kind, i)], root / f"{kind}{i}")
+
+
+@pytest.mark.parametrize("i", range(len(CASES)), ids=[c[1] + ":" + c[0][-1] for c in CASES])
+def test_bad_input_exits_2_with_one_line(cli, i):
+    key = CASES[i][1]
+    res, outputs = cli("case", i)
     assert res.returncode == 2, (res.stdout, res.stderr)
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1, res.stderr
@@ -157,17 +175,30 @@ def test_bad_input_exits_2_with_one_line(tmp_path, overrides, key):
     assert not outputs.exists()  # no cache, no run directory
 
 
+def test_the_batched_entry_point_is_the_command_line(tmp_path):
+    """The batch runs exactly what ``python -m pipeline`` runs: a few cases through a process
+    of their own give the same exit code and lines."""
+    for i in (0, 30, len(CASES) - 1):
+        own = run_pipeline_cli(tmp_path / f"own{i}", *CASES[i][0], fixture=False)
+        (batched,) = cli_batch([[f"paths.outputs={tmp_path / f'batch{i}'}", *CASES[i][0]]],
+                               tmp_path / f"b{i}")
+        assert (own.returncode, own.stdout) == (batched.returncode, batched.stdout)
+        assert own.stderr.replace(f"own{i}", "X") == batched.stderr.replace(f"batch{i}", "X")
+
+
 #: a misspelt option names the closest one, wherever it comes in the line
 OPTIONS = [("task=vertcal_flip", "vertical_flip"), ("object=spher", "sphere"),
            ("task=sphere_translat", "sphere_translate")]
 
 
-@pytest.mark.parametrize("override,close", OPTIONS, ids=[o[0] for o in OPTIONS])
-def test_a_misspelt_option_names_the_closest(tmp_path, override, close):
-    res = run_pipeline_cli(tmp_path / "outputs", override, fixture=False)
+@pytest.mark.parametrize("i", range(len(OPTIONS)), ids=[o[0] for o in OPTIONS])
+def test_a_misspelt_option_names_the_closest(cli, i):
+    override, close = OPTIONS[i]
+    res, outputs = cli("option", i)
     assert res.returncode == 2, (res.stdout, res.stderr)
     (line,) = res.stderr.strip().splitlines()
     assert line.endswith(f"; did you mean {close!r}? (got {override.split('=')[1]!r})"), line
+    assert not outputs.exists()
 
 
 #: mesh files that are not there, not a mesh, or not a closed surface
@@ -283,12 +314,11 @@ MULTIRUN_CASES = [
 ]
 
 
-@pytest.mark.parametrize("overrides,bad", MULTIRUN_CASES, ids=[c[0][0] for c in MULTIRUN_CASES])
-def test_a_multirun_with_bad_jobs_launches_none(tmp_path, overrides, bad):
-    outputs = tmp_path / "outputs"
-    res = subprocess.run(pipeline_args(outputs, *overrides, "until=motion", fixture=False,
-                                       flags=("-m",)),
-                         cwd=REPO, env=env_with(), capture_output=True, text=True, timeout=300)
+@pytest.mark.parametrize("i", range(len(MULTIRUN_CASES)),
+                         ids=[c[0][0] for c in MULTIRUN_CASES])
+def test_a_multirun_with_bad_jobs_launches_none(cli, i):
+    bad = MULTIRUN_CASES[i][1]
+    res, outputs = cli("multirun", i)
     assert res.returncode == 2, (res.stdout, res.stderr)
     lines = res.stderr.strip().splitlines()
     assert "Traceback" not in res.stderr

@@ -173,3 +173,31 @@ def test_the_checker_rejects_unofficial_schemas_and_fields(tmp_path):
     for path in (bad, short, extra, topic):
         with pytest.raises(AssertionError):
             validate_mcap(path)
+
+
+def test_the_fast_decoding_is_protobufs_json_mapping(tmp_path):
+    """mcap_check.as_dict gives exactly what json_format.MessageToDict gives, on every message
+    of a replay (scenes, transforms, joint states) and on one with NaN, an unset optional and
+    a timestamp."""
+    from google.protobuf import json_format
+    from mcap.reader import make_reader
+
+    from tests.mcap_check import _stored_class, as_dict
+
+    path, *_ = scene(tmp_path, make("dlr2"))
+    n = 0
+    with open(path, "rb") as fh:
+        for schema, _, message in make_reader(fh).iter_messages():
+            msg = _stored_class(schema.name, schema.data).FromString(message.data)
+            assert as_dict(msg) == json_format.MessageToDict(
+                msg, preserving_proto_field_name=True, always_print_fields_with_no_presence=True)
+            n += 1
+    assert n == 12
+    from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
+
+    js = JointStates()
+    js.timestamp.seconds = 3
+    j = js.joints.add(name="a", position=float("nan"), velocity=float("-inf"))
+    assert not j.HasField("acceleration")
+    assert as_dict(js) == json_format.MessageToDict(
+        js, preserving_proto_field_name=True, always_print_fields_with_no_presence=True)

@@ -128,30 +128,6 @@ def _study(outputs: Path) -> dict:
     return yaml.safe_load(found.read_text())
 
 
-def test_an_optuna_sweep_on_dask_optimises_the_objective(tmp_path):
-    import yaml
-
-    outputs = tmp_path / "out"
-    res = _optuna(outputs, 4)
-    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
-    runs = sorted((outputs / "runs").iterdir())
-    assert len(runs) == 4
-    tried, objectives = [], []
-    for run in runs:
-        tried.append(yaml.safe_load((run / "config.yaml").read_text())["stage"]["b"])
-        manifest = json.loads((run / "manifest.json").read_text())
-        metrics = Path(manifest["stages"]["c"]["path"]) / "metrics.json"
-        objectives.append(float(json.loads(metrics.read_text())["value"]))
-    assert len(set(tried)) == 4 and all(1.0 <= b <= 4.0 for b in tried)
-    assert objectives == pytest.approx([1.0 + b + 3.0 for b in tried])
-    # each job reported its value, and the study's best is the smallest of them
-    assert sum("objective c.value = " in ln for ln in res.stdout.splitlines()) == 4
-    study = _study(outputs)
-    best = objectives.index(min(objectives))
-    assert study["best_value"] == pytest.approx(objectives[best], rel=1e-12)
-    assert study["best_params"]["stage.b"] == pytest.approx(tried[best], rel=1e-12)
-
-
 def test_failed_trials_do_not_end_an_optuna_sweep(tmp_path):
     """Every trial's stage c fails: each is told the worst value (+inf when minimising) and
     the study completes, where NaN would count as a failed trial and end it."""
@@ -193,6 +169,8 @@ def test_an_optuna_sweep_over_a_synthesis_weight_on_dask(tmp_path):
     states = [json.loads((r / "manifest.json").read_text())["stages"]["floating"]["state"]
               for r in runs]
     assert states.count("computed") == 1, states
+    # each job reported its value, through the job's log on its worker
+    assert res.stdout.count("objective synthesis.controllability_max = ") == 4, res.stdout
     (found,) = (outputs / "multirun").glob("*/optimization_results.yaml")
     study = yaml.safe_load(found.read_text())
     best = values.index(min(values))
