@@ -135,25 +135,42 @@ def assert_executable(entry: Path, a: dict, meta: dict, cfg) -> dict:
     return e
 
 
+def _check_designed(outputs: Path, task: str) -> tuple[str, str, list[float]]:
+    """One catalogue task on the designed hand: ``("short", reason, [])`` for a whole-hand
+    plan that failed (a shortfall its baseline must record), else ``("valid", "", true
+    sliding per contact)`` after the independent physics and executability checks."""
+    cfg, result = run(outputs, task, "designed")
+    rec = result.records["whole_hand"]
+    if rec.state not in ("computed", "cached"):
+        return "short", rec.reason, []
+    a, meta, metrics, _ = load(Path(rec.path))
+    assert_plan_physics(a, meta, make_shape(dict(cfg.object)))
+    e = assert_executable(Path(rec.path), a, meta, cfg)
+    return "valid", "", list(e["sliding_per_contact"])
+
+
 def test_every_designed_hand_plan_is_executable(catalogue_outputs):
     """The catalogue on the designed hand: every valid whole-hand plan executable by the
     independent check, every other one a known shortfall that the baselines record (with
     its reason), and at least CATALOGUE_VALID_MIN valid plans of which CATALOGUE_ROLLING_MIN
-    roll (true sliding under ROLLING_SLIDE_MAX per contact over the task)."""
+    roll (true sliding under ROLLING_SLIDE_MAX per contact over the task). The tasks are
+    checked two at a time, in processes of their own (the checks are CPU-bound)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    tasks = catalogue()
+    with ProcessPoolExecutor(max_workers=2,
+                             mp_context=multiprocessing.get_context("spawn")) as pool:
+        checked = list(pool.map(_check_designed, [catalogue_outputs] * len(tasks), tasks))
     valid, rolling, short = [], [], []
-    for task in catalogue():
-        cfg, result = run(catalogue_outputs, task, "designed")
-        rec = result.records["whole_hand"]
-        if rec.state not in ("computed", "cached"):
+    for task, (state, reason, sliding) in zip(tasks, checked):
+        if state == "short":
             base = json.loads((BASELINES / f"{task}.json").read_text())
-            assert base.get("states", {}).get("whole_hand") == "failed", (task, rec.reason)
+            assert base.get("states", {}).get("whole_hand") == "failed", (task, reason)
             short.append(task)
             continue
-        a, meta, metrics, _ = load(Path(rec.path))
-        assert_plan_physics(a, meta, make_shape(dict(cfg.object)))
-        e = assert_executable(Path(rec.path), a, meta, cfg)
         valid.append(task)
-        if max(e["sliding_per_contact"], default=0.0) < ROLLING_SLIDE_MAX:
+        if max(sliding, default=0.0) < ROLLING_SLIDE_MAX:
             rolling.append(task)
     print(f"{len(valid)} of {len(valid) + len(short)} designed-hand plans valid, "
           f"{len(rolling)} rolling; short: {short}")

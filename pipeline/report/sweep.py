@@ -6,10 +6,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
-import pandas as pd
+if TYPE_CHECKING:
+    import pandas as pd
 
 from pipeline.artifacts import read_json
 from pipeline.report.jobs import JOB_FILE, RUN_LINK
@@ -74,8 +74,10 @@ def _columns(jobs: list[Job]) -> tuple[list[str], list[str]]:
     return list(stages), list(metrics)
 
 
-def table(jobs: list[Job]) -> pd.DataFrame:
+def table(jobs: list[Job]) -> "pd.DataFrame":
     """The results as a DataFrame, one row per job."""
+    import pandas as pd
+
     stages, metrics = _columns(jobs)
     rows = []
     for j in jobs:
@@ -107,6 +109,8 @@ def _numeric(v: Any) -> float | None:
 
 def plot(jobs: list[Job], out: Path) -> list[str]:
     """One PNG per stage: a bar per job for each of its key metrics; returns the names."""
+    import matplotlib
+
     matplotlib.use("Agg")  # no display: files only
     import matplotlib.pyplot as plt
 
