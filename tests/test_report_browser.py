@@ -21,9 +21,10 @@ pytestmark = [pytest.mark.slow,
 TASKS = ("sphere_translate", "ball_translate", "sphere_rotate")
 
 
-def _run(outputs: Path, *args: str) -> subprocess.CompletedProcess:
+def _run(outputs: Path, cache: Path, *args: str) -> subprocess.CompletedProcess:
     res = subprocess.run([sys.executable, "-m", "pipeline", *args, "profile=ci",
-                          f"paths.outputs={outputs}"], cwd=REPO, env=env_with(),
+                          f"paths.outputs={outputs}", f"cache.dir={cache}"], cwd=REPO,
+                         env=env_with(),
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     return res
@@ -46,9 +47,12 @@ def browser(tmp_path):
     b.close()
 
 
-def test_run_and_sweep_reports_in_chromium(tmp_path, browser):
-    outputs = tmp_path / "out"
-    res = _run(outputs, "task=sphere_translate")
+def test_run_and_sweep_reports_in_chromium(tmp_path, browser, catalogue_outputs):
+    """The runs and the sweep in a folder of their own; their stages from the catalogue's
+    cache, which the regression has filled when it ran first (a report is the same page for
+    a stage computed or cached)."""
+    outputs, cache = tmp_path / "out", catalogue_outputs / "cache"
+    res = _run(outputs, cache, "task=sphere_translate")
     run = Path(res.stdout.split("run directory: ")[1].split()[0])
     page = run / "report.html"
     html = page.read_text()
@@ -59,7 +63,7 @@ def test_run_and_sweep_reports_in_chromium(tmp_path, browser):
     assert ">fail</td>" not in html and "Validity checks" in html
     _clean(browser, page, tmp_path / "run.png")
 
-    _run(outputs, "-m", "hydra/launcher=dask", "hydra.launcher.n_workers=2",
+    _run(outputs, cache, "-m", "hydra/launcher=dask", "hydra.launcher.n_workers=2",
          "task=" + ",".join(TASKS), "until=floating")
     (sweep,) = (outputs / "multirun").iterdir()
     df = pd.read_csv(sweep / "results.csv")
