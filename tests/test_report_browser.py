@@ -73,6 +73,10 @@ def test_run_and_sweep_reports_in_chromium(tmp_path, browser, catalogue_outputs)
     for i in range(3):
         job = json.loads((sweep / str(i) / "job.json").read_text())
         assert job["ok"] and (sweep / str(i) / "run").resolve() == Path(job["run_dir"])
+        # the job's lines in Hydra's job log, from its Dask worker
+        log = (sweep / str(i) / "app.log").read_text()
+        assert "[pipeline.runner][INFO] motion " in log
+        assert f"run directory: {job['run_dir']}" in log
         _clean(browser, sweep / str(i) / "run" / "report.html", tmp_path / f"job{i}.png")
     assert {p.name for p in (sweep / "plots").iterdir()} == {"motion.png", "floating.png"}
     _clean(browser, sweep / "report.html", tmp_path / "sweep.png")
