@@ -6,7 +6,8 @@ vector in the frame of link i-1 (the finger's base frame for the first joint), a
 link i-1; link i then extends ``lengths[i]`` along its own x axis. The fingertip is a
 hemisphere of ``tip_radius`` centred at the end of the last link, usable on its front (the
 half about the last link's +x axis); a finger may instead have a full sphere as its tip
-(``tip_surface: sphere``), usable all round. Links are capsules of ``link_radius``. Angles in rad, lengths in m, torques in N m.
+(``tip_surface: sphere``), usable all round. Links are capsules of ``link_radius``. Angles in
+rad, lengths in m, torques in N m.
 
 Joints may be coupled (the DLR Hand II's medial and distal joints turn 1:1): joint i's angle
 is ``ratio[i] * q[source[i]]``; the finger's degrees of freedom are its independent

@@ -41,7 +41,8 @@ def keyframe_figure(out: Path, hand: Any, q: np.ndarray, P: Any, shape: Any, tit
         axes.append(ax)
     handles = [Line2D([], [], color=f"C{j}", marker="o", ms=3, label=f.name)
                for j, f in enumerate(hand.fingers)]
-    handles += [Line2D([], [], ls="", marker="x", color="k", label="active contact point (c > 0.5)"),
+    handles += [Line2D([], [], ls="", marker="x", color="k",
+                       label="active contact point (c > 0.5)"),
                 Line2D([], [], ls="", marker="o", ms=3, color="k",
                        label="inactive contact point"),
                 Line2D([], [], ls="", marker="s", ms=4, color="k", label="fingertip centre"),

@@ -7,7 +7,8 @@ FIXTURE_DELAY=<stage> makes it take two seconds (to overlap two processes). FIXT
 makes that stage touch FIXTURE_MARK and wait for the file FIXTURE_GO before it reads its inputs
 (to act on the cache while it computes). FIXTURE_DIE=<stage> makes the process computing
 that stage kill itself the first time (while the file FIXTURE_DIE_MARK does not exist yet),
-as a lost Dask worker would. ``stage.fail`` names a stage that fails, ``stage.short`` one whose result is usable but short of its bar.
+as a lost Dask worker would. ``stage.fail`` names a stage that fails, ``stage.short`` one whose
+result is usable but short of its bar.
 """
 from __future__ import annotations
 
