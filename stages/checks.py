@@ -23,7 +23,8 @@ def bars(config: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
                                  MAX_POS_TOL, MAX_ROT_TOL_DEG)
 
     synth = ((config.get("stage") or {}).get("synthesis") or {})
-    floating = [
+    # a contact plan's own checks, floating or whole-hand
+    plan = [
         *_rows("valid_balance", ("ne_force_max", "<=", "ne_force_bound"),
                ("ne_torque_max", "<=", "ne_torque_bound")),
         *_rows("valid_contacts", ("surface_distance_max", "<=", B.SURFACE_TOL),
@@ -31,6 +32,9 @@ def bars(config: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
                ("inactive_force_max", "<=", B.INACTIVE_TOL)),
         *_rows("valid_goal", ("final_position_error", "<=", B.GOAL_POS_TOL),
                ("final_orientation_error_deg", "<=", B.GOAL_ROT_TOL_DEG)),
+    ]
+    floating = [
+        *plan,
         *_rows("valid_path", ("path_position_max", "<=", B.PATH_POS_TOL),
                ("path_rotation_max_deg", "<=", B.PATH_ROT_TOL_DEG),
                ("step_rotation_excess_deg", "<=", 0.0)),
@@ -44,13 +48,7 @@ def bars(config: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
                       ("joint_limit_violation", "<=", KEYFRAME_LIMIT_TOL),
                       ("controllability_max", "<=", synth.get("ratio_tol")))
     whole_hand = [
-        *_rows("valid_balance", ("ne_force_max", "<=", "ne_force_bound"),
-               ("ne_torque_max", "<=", "ne_torque_bound")),
-        *_rows("valid_contacts", ("surface_distance_max", "<=", B.SURFACE_TOL),
-               ("friction_ratio_max", "<=", 1.0 + B.CONE_SLACK),
-               ("inactive_force_max", "<=", B.INACTIVE_TOL)),
-        *_rows("valid_goal", ("final_position_error", "<=", B.GOAL_POS_TOL),
-               ("final_orientation_error_deg", "<=", B.GOAL_ROT_TOL_DEG)),
+        *plan,
         *_rows("valid", ("infeasible_frames", "==", 0),
                ("tip_contact_distance_max", "<=", B.TIP_TOL),
                ("penetration_max", "<=", B.PENETRATION_TOL),
