@@ -106,18 +106,27 @@ open(sys.argv[2], "w").write(json.dumps(out))
 """
 
 
-def cli_batch(cases: list[list[str]], work: Path, timeout: float = 600
+def cli_batch(cases: list[list[str]], work: Path, timeout: float = 600, processes: int = 2
               ) -> list[subprocess.CompletedProcess]:
-    """The command line for many argument lists at the cost of one interpreter start: each
+    """The command line for many argument lists at the cost of a few interpreter starts: each
     list goes through the same entry point as ``python -m pipeline <args>`` (the exit code is
-    what the process would exit with). For bad input, which stops before anything runs."""
+    what the process would exit with), the lists shared over ``processes`` interpreters
+    running at once. For bad input, which stops before anything runs."""
     import json
 
     work.mkdir(parents=True, exist_ok=True)
-    (work / "cases.json").write_text(json.dumps(cases))
-    res = subprocess.run([sys.executable, "-c", _BATCH, str(work / "cases.json"),
-                          str(work / "results.json")], cwd=REPO, env=env_with(),
-                         capture_output=True, text=True, timeout=timeout)
-    assert res.returncode == 0, res.stderr[-3000:]
-    return [subprocess.CompletedProcess(args, r["code"], r["stdout"], r["stderr"])
-            for args, r in zip(cases, json.loads((work / "results.json").read_text()))]
+    parts = [list(range(i, len(cases), processes)) for i in range(min(processes, len(cases)))]
+    procs = []
+    for k, part in enumerate(parts):
+        (work / f"cases{k}.json").write_text(json.dumps([cases[i] for i in part]))
+        procs.append(subprocess.Popen([sys.executable, "-c", _BATCH, str(work / f"cases{k}.json"),
+                                       str(work / f"results{k}.json")], cwd=REPO,
+                                      env=env_with(), stdout=subprocess.PIPE,
+                                      stderr=subprocess.PIPE, text=True))
+    out: list[subprocess.CompletedProcess | None] = [None] * len(cases)
+    for k, (part, proc) in enumerate(zip(parts, procs)):
+        _, err = proc.communicate(timeout=timeout)
+        assert proc.returncode == 0, err[-3000:]
+        for i, r in zip(part, json.loads((work / f"results{k}.json").read_text())):
+            out[i] = subprocess.CompletedProcess(cases[i], r["code"], r["stdout"], r["stderr"])
+    return out  # type: ignore[return-value]

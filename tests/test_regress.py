@@ -1,6 +1,7 @@
 """The regression over the whole catalogue under profile=ci, and its comparison logic."""
 from __future__ import annotations
 
+import multiprocessing
 import json
 import subprocess
 import sys
@@ -58,7 +59,9 @@ def test_every_catalogue_replay_follows_the_official_schemas(catalogue_outputs):
         assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     # the run directories link to the cache's entries: each file once
     paths = sorted({p.resolve() for p in catalogue_outputs.rglob("*.mcap")})
-    reports = [validate_mcap(p) for p in paths]
+    with ProcessPoolExecutor(max_workers=2,
+                             mp_context=multiprocessing.get_context("spawn")) as pool:
+        reports = list(pool.map(validate_mcap, paths, chunksize=8))
     hands = [r for r in reports if "/joint_states" in r.topics]
     print(f"{len(reports)} replays valid, {len(hands)} with a hand's URDF tree")
     assert hands and all(r.depth >= 3 for r in hands)

@@ -138,16 +138,19 @@ def test_failed_trials_do_not_end_an_optuna_sweep(tmp_path):
     assert _study(outputs)["best_value"] == float("inf")
 
 
-def test_an_optuna_sweep_over_a_synthesis_weight_on_dask(tmp_path):
+def test_an_optuna_sweep_over_a_synthesis_weight_on_dask(tmp_path, catalogue_outputs):
     """The real thing, small: four trials of the synthesis weight jacNull on sphere_translate
-    under profile=ci, two at a time on the local cluster, minimising the designed hand's
-    worst controllability ratio; the floating plan all trials share is computed once."""
+    under profile=ci with a third of synthesis's iterations, asked for at once and run two at a
+    time on the local cluster's two workers, minimising the designed hand's worst
+    controllability ratio. The floating plan
+    all trials share is computed once at most (the catalogue's cache may hold it)."""
     import yaml
 
     outputs = tmp_path / "out"
     args = [sys.executable, "-m", "pipeline", "-m", f"paths.outputs={outputs}",
+            f"cache.dir={catalogue_outputs / 'cache'}", "profile.synthesis.iteration_scale=0.3",
             "hydra/sweeper=optuna", "hydra/launcher=dask", "hydra.sweeper.n_trials=4",
-            "hydra.sweeper.n_jobs=2", "hydra.sweeper.sampler.seed=0",
+            "hydra.sweeper.n_jobs=4", "hydra.sweeper.sampler.seed=0",
             "hydra.sweeper.params.stage.synthesis.weights.jacNull=interval(1.0,100.0)",
             "task=sphere_translate", "profile=ci", "until=synthesis",
             "objective=synthesis.controllability_max", "hydra.launcher.progress=false"]
@@ -168,7 +171,7 @@ def test_an_optuna_sweep_over_a_synthesis_weight_on_dask(tmp_path):
     assert len(floating) == 1
     states = [json.loads((r / "manifest.json").read_text())["stages"]["floating"]["state"]
               for r in runs]
-    assert states.count("computed") == 1, states
+    assert states.count("computed") <= 1, states
     # each job reported its value, through the job's log on its worker
     assert res.stdout.count("objective synthesis.controllability_max = ") == 4, res.stdout
     (found,) = (outputs / "multirun").glob("*/optimization_results.yaml")
