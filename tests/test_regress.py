@@ -1,10 +1,11 @@
 """The regression over the whole catalogue under profile=ci, and its comparison logic."""
 from __future__ import annotations
 
-import multiprocessing
 import json
+import multiprocessing
 import subprocess
 import sys
+from concurrent.futures import ProcessPoolExecutor
 
 import pytest
 
