@@ -15,7 +15,6 @@ one-line message) before anything is written; a failed stage is in the result
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -23,6 +22,7 @@ from typing import Any, Sequence
 import numpy as np
 from omegaconf import DictConfig
 
+from pipeline.artifacts import load_arrays, read_json
 from pipeline.errors import ConfigError
 
 __all__ = ["ConfigError", "Run", "StageResult", "run", "load"]
@@ -49,8 +49,7 @@ class StageResult:
         """The stage's ``artifact.npz``, loaded (an empty dict for a stage without one)."""
         if self.path is None or not (self.path / "artifact.npz").is_file():
             return {}
-        with np.load(self.path / "artifact.npz", allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
+        return load_arrays(self.path / "artifact.npz")
 
     def files(self) -> list[Path]:
         """The stage's files (figures, hand models, MCAP replays, JSON)."""
@@ -116,7 +115,7 @@ def load(run_dir: str | Path) -> Run:
     """A run written earlier (its ``manifest.json``), e.g. one of a sweep's."""
     path = Path(run_dir).expanduser().resolve()
     try:
-        manifest = json.loads((path / "manifest.json").read_text())
+        manifest = read_json(path / "manifest.json")
     except (OSError, ValueError) as exc:
         raise ConfigError("run_dir", f"not a run directory ({exc})", str(run_dir)) from None
     stages = {}
@@ -124,7 +123,7 @@ def load(run_dir: str | Path) -> Run:
         where = Path(rec["path"]) if rec.get("path") else None
         metrics: dict[str, Any] = {}
         if where is not None and (where / "metrics.json").is_file():
-            metrics = json.loads((where / "metrics.json").read_text())
+            metrics = read_json(where / "metrics.json")
         stages[name] = StageResult(name, rec.get("state", ""), rec.get("status", ""),
                                    float(rec.get("seconds", 0.0)), metrics, where,
                                    rec.get("reason", ""))

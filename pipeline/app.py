@@ -63,6 +63,15 @@ def optimising(sweeper: Any) -> bool:
     return sweeper is not None and "BasicSweeper" not in str(sweeper.get("_target_", ""))
 
 
+def _objective(result: Any, name: str | None, maximize: bool = False) -> float:
+    """The run's objective value (the worst one where it has none), and its line."""
+    value, why = objective.value(result.metrics(),
+                                 {n: r.state for n, r in result.records.items()}, name, maximize)
+    if name is not None:
+        log.info(objective.line(name, value, why))
+    return value
+
+
 def task_function(cfg: DictConfig) -> float:
     """One job: returns its objective (:mod:`pipeline.objective`), which an optimising
     sweeper minimises or maximises. A failed run raises in a basic multirun (the launcher
@@ -85,11 +94,7 @@ def task_function(cfg: DictConfig) -> float:
         if multirun:  # the job's folder points at its run, for the sweep report
             record_hydra_job(result)
         log.info(f"run directory: {result.run_dir}")
-        value, why = objective.value(result.metrics(),
-                                     {n: r.state for n, r in result.records.items()}, name,
-                                     objective.maximizing(sweeper))
-        if name is not None:
-            log.info(objective.line(name, value, why))
+        value = _objective(result, name, objective.maximizing(sweeper))
     if not result.ok:
         failed = [f"{n} ({r.reason})" for n, r in result.records.items() if r.state == "failed"]
         if multirun and not optimise:
@@ -266,10 +271,7 @@ def run_plain(args: Sequence[str]) -> int:
         print(exc.line(), file=sys.stderr)
         return 1
     log.info(f"run directory: {result.run_dir}")
-    name = objective.resolve(prepared[0], list(prepared[1].stages), prepared[2])
-    if name is not None:
-        log.info(objective.line(name, *objective.value(
-            result.metrics(), {n: r.state for n, r in result.records.items()}, name)))
+    _objective(result, objective.resolve(prepared[0], list(prepared[1].stages), prepared[2]))
     if not result.ok:
         failed = [f"{n} ({r.reason})" for n, r in result.records.items() if r.state == "failed"]
         print("failed: " + "; ".join(failed), file=sys.stderr)
@@ -374,18 +376,18 @@ def check_optimising_sweep(overrides: Sequence[str], config_name: str = "config"
     for ov in parsed:
         key = ov.key_or_group
         if ov.is_sweep_override():
-            swept.append((key, key))
+            swept.append(key)
         elif not ov.is_hydra_override() or key == "hydra.searchpath":
             fixed.append(ov.input_line)
     cfg = compose_config(fixed, config_name)
     container, dag, selected, _ = prepare(cfg)
     objective.resolve(container, list(dag.stages), selected, required=True)
-    for where, key in swept:
+    for key in swept:
         parent, _, leaf = key.rpartition(".")
         node = OmegaConf.select(cfg, parent) if parent else cfg
         if not (hasattr(node, "keys") and leaf in node.keys()):
             options = [str(k) for k in node.keys()] if hasattr(node, "keys") else []
-            raise ConfigError(where, f"unknown key {key!r}{did_you_mean(leaf, options)}")
+            raise ConfigError(key, f"unknown key {key!r}{did_you_mean(leaf, options)}")
 
 
 SWEEPER_PARAMS = "hydra.sweeper.params."

@@ -10,12 +10,13 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from tests.browser import CHROMIUM, Browser
+from tests.browser import Browser
 from tests.conftest import REPO, env_with
 from tests.test_report import synthetic_run
 
-pytestmark = [pytest.mark.slow,
-              pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed")]
+# no skip without a browser: .ci/setup installs Debian's chromium, and the reports must be
+# shown to load in one
+pytestmark = pytest.mark.slow
 
 #: three cheap catalogue tasks (a translation, another object, a rotation)
 TASKS = ("sphere_translate", "ball_translate", "sphere_rotate")
