@@ -39,6 +39,9 @@ class StageContext:
     inputs: dict[str, Entry]
     out: Path
     progress: bool = False
+    #: where a stage may run work on Dask (the ``dask`` node); it never changes a result, so
+    #: it is not part of the key
+    dask: dict[str, Any] = field(default_factory=dict)
     #: extra fields the stage adds to meta.json (e.g. mass, inertia of the object)
     meta: dict[str, Any] = field(default_factory=dict)
 
@@ -369,7 +372,7 @@ def _compute_entry(stage: Stage, key: str, key_inputs: dict, container: dict,
     node_cfg = OmegaConf.create(_select_nodes(container, stage.reads))
     OmegaConf.set_readonly(node_cfg, True)
     ctx = StageContext(stage.name, key, node_cfg, {n: entries[n] for n in stage.needs}, tmp,
-                       progress=progress)
+                       progress=progress, dask=dict(container.get("dask") or {}))
     t0 = time.perf_counter()
     wall0 = time.time()
     metrics, reason = _compute(stage, None, ctx)

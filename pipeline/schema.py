@@ -207,12 +207,23 @@ class PathsConfig:
 
 
 @dataclass
+class DaskConfig:
+    #: an existing scheduler (tcp://host:port, tls://...) or None for a local cluster
+    address: Optional[str] = spec(None, pattern=r"\S+", pattern_says="a scheduler address")
+    #: processes of the local cluster
+    workers: int = spec(2, ge=1)
+
+
+@dataclass
 class Config:
     task: TaskConfig = MISSING
     object: ObjectConfig = MISSING
     hand: Dict[str, Any] = field(default_factory=dict)
     stage: Dict[str, Any] = field(default_factory=dict)
     profile: Dict[str, Any] = field(default_factory=dict)
+    #: the perturbation set (checked by stages.params.check_params)
+    robustness: Dict[str, Any] = field(default_factory=dict)
+    dask: DaskConfig = field(default_factory=DaskConfig)
     pipeline: PipelineConfig = field(default_factory=PipelineConfig)
     paths: PathsConfig = field(default_factory=PathsConfig)
     cache: CacheConfig = field(default_factory=CacheConfig)

@@ -232,6 +232,24 @@ class SimulateParams:
 
 
 @dataclass
+class RefineParameter:
+    #: a numeric setting under stage.simulate, dotted (track.damping_ratio)
+    path: str = spec(pattern=r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*",
+                     pattern_says="a dotted path under stage.simulate")
+    low: float = spec()
+    high: float = spec()
+    #: searched on a log scale (low > 0)
+    log: bool = False
+
+
+@dataclass
+class RefineParams:
+    parameters: List[RefineParameter] = spec([], min_items=1)
+    sigma0: float = spec(gt=0.0, le=1.0)
+    error_weight: float = spec(ge=0.0)
+
+
+@dataclass
 class StageParams:
     motion: Optional[MotionParams] = None
     floating: Optional[FloatingParams] = None
@@ -239,6 +257,7 @@ class StageParams:
     whole_hand: Optional[WholeHandParams] = None
     grasp_quality: Optional[GraspQualityParams] = None
     simulate: Optional[SimulateParams] = None
+    refine: Optional[RefineParams] = None
 
 
 @dataclass
@@ -270,6 +289,32 @@ class SimulateBudget:
 
 
 @dataclass
+class RefineBudget:
+    #: training draws per candidate, candidates per generation, generations
+    samples: int = spec(ge=1)
+    popsize: int = spec(ge=2)
+    generations: int = spec(ge=1)
+
+
+@dataclass
+class RobustnessParams:
+    """The perturbation set (stages.sim.perturb)."""
+
+    samples: int = spec(ge=1)
+    seed: int = spec(ge=0)
+    #: scale ranges [low, high] of the mass and the friction coefficient
+    mass: List[float] = spec([], length=2, items={"gt": 0.0})
+    friction: List[float] = spec([], length=2, items={"gt": 0.0})
+    #: half-widths: start position (m) and rotation (deg), tip radius and link lengths (m)
+    position: float = spec(ge=0.0)
+    rotation_deg: float = spec(ge=0.0, le=180.0)
+    tip_radius: float = spec(ge=0.0)
+    link_length: float = spec(ge=0.0)
+    #: torque noise's standard deviation over each drive's limit
+    torque_noise: float = spec(ge=0.0)
+
+
+@dataclass
 class Limits:
     """Sizes refused before anything runs, so that a typo in a time step is one line rather
     than minutes of work ending in MemoryError."""
@@ -289,6 +334,7 @@ class ProfileParams:
     whole_hand: Optional[IterationBudget] = None
     grasp_quality: Optional[GraspQualityBudget] = None
     simulate: Optional[SimulateBudget] = None
+    refine: Optional[RefineBudget] = None
     limits: Limits = field(default_factory=Limits)
 
 
@@ -315,3 +361,35 @@ def check_params(cfg: DictConfig) -> None:
         raise ConfigError("stage.synthesis.max_joints",
                           f"must be >= stage.synthesis.start_joints ({syn['start_joints']})",
                           syn["max_joints"])
+    robust = (OmegaConf.to_container(cfg.robustness, resolve=True)
+              if "robustness" in cfg else {}) or {}
+    if robust:
+        check_node(RobustnessParams, robust, "robustness")
+        for key in ("mass", "friction"):
+            if robust[key][0] > robust[key][1]:
+                from pipeline.errors import ConfigError
+
+                raise ConfigError(f"robustness.{key}", "a range [low, high] with low <= high",
+                                  robust[key])
+    check_refine((stage or {}).get("refine"), (stage or {}).get("simulate"))
+
+
+def check_refine(refine: dict | None, simulate: dict | None) -> None:
+    """Each tuned parameter names a number under stage.simulate, within a proper range."""
+    from pipeline.errors import ConfigError
+
+    if not refine:
+        return
+    for i, p in enumerate(refine["parameters"]):
+        key = f"stage.refine.parameters[{i}]"
+        if not p["low"] < p["high"]:
+            raise ConfigError(f"{key}.high", f"must be > low ({p['low']})", p["high"])
+        if p.get("log") and p["low"] <= 0:
+            raise ConfigError(f"{key}.low", "must be > 0 on a log scale (log: true)", p["low"])
+        node: object = simulate or {}
+        for part in p["path"].split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        if isinstance(node, bool) or not isinstance(node, (int, float)):
+            raise ConfigError(f"{key}.path", "a number under stage.simulate (such as "
+                              "track.damping_ratio); that setting is "
+                              + ("missing" if node is None else "not a number"), p["path"])

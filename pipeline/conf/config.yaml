@@ -5,6 +5,7 @@
 #   stage/    per-stage weights and solver settings
 #   profile/  budgets: full (default) or ci (small, for the regression)
 #   pipeline/ the DAG: stages, their callables, inputs and the config nodes they read
+#   robustness/ perturbation sets (pipeline=robust)
 defaults:
   - config_schema
   - object: sphere
@@ -12,6 +13,7 @@ defaults:
   - stage: default
   - profile: full
   - pipeline: default
+  - robustness: default
   - task: vertical_flip
   - override hydra/job_logging: stdout
   # the sweep report at the end of every multirun (pipeline/report)
@@ -20,6 +22,13 @@ defaults:
 
 paths:
   outputs: outputs
+
+# where the robustness and refine stages run their simulations when the run is not a Dask
+# job already (a sweep's job uses its sweep's cluster): an existing scheduler's address, or
+# null for a local cluster of `workers` processes. Results do not depend on it.
+dask:
+  address: null
+  workers: 2
 
 hydra:
   run:

@@ -11,7 +11,6 @@ collision, slip).
 """
 from __future__ import annotations
 
-import json
 import time
 from typing import Any
 
@@ -24,13 +23,8 @@ from stages.hands.morphology import Hand
 from stages.nodes import stage_nodes
 from stages.sim.controllers import Track
 from stages.sim.impedance import ObjectImpedance
-from stages.sim import step
-from stages.sim.loop import cause, outcome, simulate
-from stages.sim.object_feedback import ObjectFeedback
-from stages.sim.squeeze import squeeze_torques
-from stages.sim.scene import Scene, SceneSettings, build_scene
+from stages.sim.trial import Setup, execute, object_model
 from stages.simulate import plots
-from stages.tasks.model import ObjectModel, gravity_vector
 from stages.viz.hand_scene import write_scene
 
 
@@ -43,35 +37,18 @@ def run(ctx: Any) -> dict[str, Any]:
 
     t0 = time.perf_counter()
     task, obj_cfg, params, budget = stage_nodes(ctx, "simulate")
-    entry = ctx.inputs["whole_hand"]
-    plan = entry.arrays()
-    meta = entry.meta
-    hand = Hand.from_dict(json.loads(entry.file("morphology.json").read_text()))
-    obj = ObjectModel.from_config(obj_cfg)
-    base_p, base_q = np.asarray(meta["base_pos"], float), np.asarray(meta["base_quat"], float)
-    spec = build_scene(hand, base_p, base_q, obj.shape, obj.mass, obj.inertia,
-                       float(task["mu"]), gravity_vector(task), task.get("table"),
-                       plan["object_pos"][0], plan["object_quat"][0],
-                       SceneSettings.from_config(params["scene"]), name=str(task["name"]))
-    scene = Scene.compile(spec, hand)
+    setup = Setup.from_entry(task, obj_cfg, params, ctx.inputs["whole_hand"])
+    plan = setup.plan
+    hand = Hand.from_dict(setup.hand)
+    obj = object_model(obj_cfg)
+    base_p, base_q = setup.base_pos, setup.base_quat
+    res, sim, spec, scene, ctl = execute(setup, None, int(budget["record_every"]))
     # at rest (every coordinate at 0, within its range) no two parts of the hand touch
     scene.set_hand(np.clip(np.zeros(hand.nq), hand.q_min, hand.q_max))
     mujoco.mj_forward(scene.model, scene.data)
     rest_contacts = len(scene.hand_contacts())
-    scene.set_hand(plan["q"][0])
-    mujoco.mj_forward(scene.model, scene.data)
     ctx.path("scene.xml").write_text(spec.to_xml())
     t_plan = plan["t"]
-    ctl = controller(scene, plan, params, float(task["mu"]), meta["contact_mu"])
-    sim = simulate(scene, ctl, float(t_plan[-1] - t_plan[0]), int(budget["record_every"]),
-                   settle=float(params["settle"]))
-    sim["t"] = sim["t"] + float(t_plan[0])
-    hand_active = ((plan["contact_c"] > 0.5) & ~plan["contact_is_environment"][None]).any(1)
-    if isinstance(ctl, ObjectImpedance) and ctl.step is not None:
-        res = stepped_outcome(ctl, sim, plan, hand.tau_max, hand_active)
-    else:
-        res = outcome(sim, t_plan, plan["object_pos"], plan["object_quat"], hand.tau_max,
-                      hand_active)
     ctx.save_arrays(t=sim["t"], q=sim["q"], qd=sim["qd"], joint_torque=sim["tau"],
                     object_pos=sim["object_pos"], object_quat=sim["object_quat"],
                     finger_force=sim["finger_force"],
@@ -106,50 +83,6 @@ def run(ctx: Any) -> dict[str, Any]:
         raise StageFailed(f"simulated run falls short: {res['cause']}", metrics)
     metrics["status"] = "ok"
     return metrics
-
-
-def controller(scene: Scene, plan: dict[str, np.ndarray], params: dict[str, Any],
-               mu: float, mu_of_contacts: list[float]) -> Track | ObjectImpedance:
-    """The controller ``stage.simulate.controller`` names, set up from the plan."""
-    if params["controller"] == "object_impedance":
-        try:
-            return ObjectImpedance.from_plan(scene, plan, params["object_impedance"], mu,
-                                             params["track"])
-        except ValueError as err:
-            raise StageFailed(str(err), {"status": "failed"}) from err
-    tau = np.asarray(plan["joint_torque"], float)
-    sq = params["track"].get("squeeze")
-    bad = None
-    if sq:
-        extra, bad = squeeze_torques(scene, plan, np.asarray(mu_of_contacts, float),
-                                     float(sq["friction_margin"]), float(sq["normal_min"]))
-        tau = tau + extra
-    ctl = Track.from_plan(scene, plan["t"], plan["q"], tau, params["track"])
-    ctl.squeeze_infeasible = bad
-    fb = params["track"].get("object_feedback")
-    if fb:
-        ctl.feedback = ObjectFeedback.from_plan(plan, scene, fb, mu)
-    return ctl
-
-
-def stepped_outcome(ctl: ObjectImpedance, sim: dict[str, np.ndarray],
-                    plan: dict[str, np.ndarray], tau_max: np.ndarray,
-                    hand_active: np.ndarray) -> dict[str, Any]:
-    """A run with a commanded step is judged by the step (Wimböck et al.'s experiments):
-    success is the virtual frame settled within the band of the commanded value at the end,
-    with the object not dropped. The object's errors are measured against its pose carried
-    rigidly with the commanded frame. Fingertips that roll turn the object further than the
-    frame; that is reported beside the step, not judged."""
-    t = sim["t"]
-    ref_p, ref_q = ctl.object_reference(t, plan["t"], plan["object_pos"], plan["object_quat"])
-    res = outcome(sim, t, ref_p, ref_q, tau_max,
-                  np.interp(t, plan["t"], hand_active.astype(float)) > 0.5)
-    resp = step.report(sim, ctl.step, ctl.xi, np.concatenate([ctl.K_t, ctl.K_r]))
-    ok = not res["dropped"] and resp["final_error"] <= step.BAND
-    res.update({f"step_{k}": v for k, v in resp.items()}, success=bool(ok))
-    res["cause"] = "" if ok else (cause(res) if res["dropped"] else
-                                  f"the step settles {resp['final_error'] * 100:.1f} % off")
-    return res
 
 
 def controller_meta(ctl: Track | ObjectImpedance) -> dict[str, Any]:

@@ -18,6 +18,10 @@ grasp_quality:
 simulate:
   # the record keeps every record_every-th simulation step (1 ms)
   record_every: 10
+refine:
+  samples: 2
+  popsize: 4
+  generations: 1
 # sizes refused before anything runs (a plan's frames; variables of one trajectory solve)
 limits:
   max_frames: 5000

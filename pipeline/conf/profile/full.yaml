@@ -20,6 +20,12 @@ grasp_quality:
 simulate:
   # the record keeps every record_every-th simulation step (1 ms)
   record_every: 5
+refine:
+  # the training draws each candidate runs on (apart from the robustness set it is judged on),
+  # candidates per generation, generations
+  samples: 6
+  popsize: 6
+  generations: 4
 # sizes refused before anything runs (a plan's frames; variables of one trajectory solve)
 limits:
   max_frames: 5000

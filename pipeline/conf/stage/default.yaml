@@ -231,3 +231,19 @@ simulate:
     # axes), translation (m, world)}, and a finger lifted off {finger, start, end, distance}
     step: null
     lift: null
+refine:
+  # what CMA-ES tunes: stage.simulate's settings (paths under it), each searched within
+  # [low, high], on a log scale where `log` says so. The hand and plan stay as they are.
+  parameters:
+    - {path: track.full_torque_error, low: 0.5, high: 4.0, log: true}
+    - {path: track.damping_ratio, low: 1.0, high: 6.0}
+    - {path: track.squeeze.friction_margin, low: 0.3, high: 0.9}
+    - {path: track.squeeze.normal_min, low: 0.1, high: 2.0, log: true}
+    - {path: track.object_feedback.omega, low: 20.0, high: 160.0, log: true}
+    - {path: track.object_feedback.force_max, low: 1.0, high: 8.0, log: true}
+  # CMA-ES's initial step, as a fraction of every parameter's range
+  sigma0: 0.25
+  # a candidate's cost over its draws: the failure rate plus error_weight times the mean of
+  # each run's largest tracking error over the success bar (position or orientation, the
+  # larger, capped at 2)
+  error_weight: 0.2

@@ -1,0 +1,47 @@
+"""Stage ``robustness`` (``pipeline=robust``): the whole-hand plan simulated under every
+draw of the held-out perturbation set (the ``robustness`` config group: object mass and
+friction, start pose, fingertip radius and link lengths, torque noise) with
+``stage.simulate``'s controller, which is set up on the nominal model and not told.
+
+Reports the success rate (DESIGN 11's success per run), percentiles of the largest position
+and orientation errors, how many runs failed of each cause, and a figure of every run's
+error against each perturbation axis. The runs go to Dask (stages.sim.evaluate). A low
+success rate is a finding, not a failed stage.
+"""
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from omegaconf import OmegaConf
+
+from stages.hands.morphology import Hand
+from stages.sim import robust
+from stages.sim.evaluate import trials
+from stages.sim.loop import MAX_POS_TOL, MAX_ROT_TOL_DEG
+from stages.sim.perturb import AXES, n_links
+from stages.sim.trial import Setup
+from stages.viz.robustness import success_by_axis
+
+
+def run(ctx: Any) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    cfg_ = ctx.cfg
+    task, obj, params = (OmegaConf.to_container(n, resolve=True)
+                         for n in (cfg_.task, cfg_.object, cfg_.stage.simulate))
+    cfg = OmegaConf.to_container(ctx.cfg.robustness, resolve=True)
+    setup = Setup.from_entry(task, obj, params, ctx.inputs["whole_hand"])
+    ps = robust.perturbation_set(cfg, n_links(Hand.from_dict(setup.hand)))
+    ctx.log(f"{len(ps)} perturbed runs")
+    with trials(setup, ctx.dask) as evaluate:
+        outs = evaluate([params] * len(ps), ps)
+    arrays = robust.arrays(outs, ps)
+    ctx.save_arrays(**arrays)
+    ctx.meta.update(axes=list(AXES), controller=params["controller"])
+    ctx.write_json("runs.json", {"runs": [
+        {"perturbation": p.axis_values(), "success": o["success"], "cause": o["cause"]}
+        for p, o in zip(ps, outs)]})
+    success_by_axis(ctx.path("robustness.png"), {"nominal settings": arrays},
+                    f"{task['name']} ({params['controller']})", (MAX_POS_TOL, MAX_ROT_TOL_DEG))
+    return {**robust.summary(outs), "controller": params["controller"],
+            "seconds": time.perf_counter() - t0, "status": "ok"}

@@ -1,0 +1,75 @@
+"""Many simulated runs at once on Dask: a batch of (controller settings, perturbation) pairs,
+each one ``run_trial`` task.
+
+Where they run: inside a Dask worker (a sweep's job, the regression) on that worker's own
+cluster, through ``worker_client`` (the job's thread leaves the worker's pool while it
+waits, so the cluster's slots run the trials); in a process with a Dask client already
+(a script under ``distributed.Client``) on that client; else on the cluster the ``dask``
+config node names: an existing scheduler's address, or a local cluster of ``workers``
+processes that lives as long as the stage. Every trial is a pure function of its inputs,
+so where it ran never changes a result, and a worker lost mid-batch only costs time: the
+scheduler runs its tasks again elsewhere (``distributed.scheduler.allowed-failures``).
+"""
+from __future__ import annotations
+
+import sys
+from contextlib import contextmanager
+from typing import Any, Callable, Iterator, Mapping, Sequence
+
+from stages.sim.perturb import Perturbation
+from stages.sim.trial import Setup, run_trial
+
+#: a map of trials: (settings per trial, perturbation per trial) -> outcome per trial
+Evaluate = Callable[[Sequence[Mapping[str, Any]], Sequence[Perturbation]], list[dict]]
+
+
+def _trial(setup: Setup, params: Mapping[str, Any], p: Perturbation) -> dict[str, Any]:
+    return run_trial(setup.with_params(params), p)
+
+
+def _existing_client() -> tuple[Any, bool] | None:
+    """(client, inside a worker) when this process already has Dask."""
+    if "distributed" not in sys.modules:
+        return None
+    from distributed import get_client, get_worker
+
+    try:
+        get_worker()
+        return None, True
+    except ValueError:
+        pass
+    try:
+        return get_client(), False
+    except ValueError:
+        return None
+
+
+def _batch(client: Any, setup: Setup) -> Evaluate:
+    def evaluate(params: Sequence[Mapping[str, Any]], ps: Sequence[Perturbation]
+                 ) -> list[dict]:
+        # the setup travels with every task (a few hundred kB), not as scattered data that
+        # a lost worker could take with it
+        futures = [client.submit(_trial, setup, dict(s), p, pure=False)
+                   for s, p in zip(params, ps)]
+        return client.gather(futures)
+    return evaluate
+
+
+@contextmanager
+def trials(setup: Setup, dask: Mapping[str, Any] | None = None) -> Iterator[Evaluate]:
+    """A map of trials of ``setup`` for as long as the context lives (see the module)."""
+    found = _existing_client()
+    if found is not None and found[1]:
+        from distributed import worker_client
+
+        with worker_client() as client:
+            yield _batch(client, setup)
+        return
+    if found is not None:
+        yield _batch(found[0], setup)
+        return
+    from pipeline.cluster import dask_client
+
+    dask = dict(dask or {})
+    with dask_client(dask.get("address"), int(dask.get("workers", 2))) as client:
+        yield _batch(client, setup)

@@ -1,0 +1,89 @@
+"""Figures of a batch of perturbed runs: the success rate, error percentiles and failure
+causes the robustness stage reports, and the cost the refinement minimises.
+
+Two disjoint sets come from one ``robustness`` node: the held-out set (``samples`` draws)
+that both stages judge a controller on, and the training draws the refinement optimises on.
+They are separate streams of the node's seed, so no training draw is ever a held-out one.
+"""
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from stages.sim.loop import MAX_POS_TOL, MAX_ROT_TOL_DEG
+from stages.sim.perturb import AXES, Perturbation, draw
+
+#: the two streams of a robustness seed
+HELD_OUT, TRAINING = 0, 1
+#: a failed run's cause, by the first words of its line (stages.sim.loop.cause)
+CAUSES = ("dropped", "torque saturation", "finger collision", "slip", "other")
+#: a run's error over the success bar counts at most this much towards the cost
+ERROR_CAP = 2.0
+
+
+def perturbation_set(cfg: Mapping[str, Any], n_links: int, stream: int = HELD_OUT,
+                     n: int | None = None) -> list[Perturbation]:
+    """The held-out set (``cfg['samples']`` draws) or ``n`` training draws."""
+    count = int(cfg["samples"]) if n is None else int(n)
+    return draw(cfg, count, _seed(int(cfg["seed"]), stream), n_links)
+
+
+def _seed(seed: int, stream: int) -> int:
+    # one integer per (seed, stream), stable across numpy versions
+    return int(np.random.SeedSequence([seed, stream]).generate_state(1)[0])
+
+
+def cause_of(line: str) -> str:
+    for c in CAUSES[:-1]:
+        if line.startswith(c):
+            return c
+    return "other"
+
+
+def run_error(out: Mapping[str, Any]) -> float:
+    """A run's largest tracking error over the success bar (the larger of position and
+    orientation), capped; a run whose figures are missing counts as the cap."""
+    e = max(float(out["position_error_max"]) / MAX_POS_TOL,
+            float(out["orientation_error_max_deg"]) / MAX_ROT_TOL_DEG)
+    return ERROR_CAP if not np.isfinite(e) else min(e, ERROR_CAP)
+
+
+def cost(outs: Sequence[Mapping[str, Any]], error_weight: float) -> float:
+    """Failure rate plus ``error_weight`` times the mean capped error: what CMA-ES
+    minimises."""
+    fail = 1.0 - float(np.mean([bool(o["success"]) for o in outs]))
+    return fail + float(error_weight) * float(np.mean([run_error(o) for o in outs]))
+
+
+def arrays(outs: Sequence[Mapping[str, Any]], ps: Sequence[Perturbation]
+           ) -> dict[str, np.ndarray]:
+    """Per run: its perturbation along every axis (S, len(AXES)), success, errors."""
+    return {
+        "axis_value": np.array([[p.axis_values()[a] for a in AXES] for p in ps], float),
+        "success": np.array([bool(o["success"]) for o in outs]),
+        "position_error_max": np.array([float(o["position_error_max"]) for o in outs]),
+        "orientation_error_max_deg": np.array([float(o["orientation_error_max_deg"])
+                                               for o in outs]),
+        "dropped": np.array([bool(o["dropped"]) for o in outs]),
+    }
+
+
+def summary(outs: Sequence[Mapping[str, Any]], prefix: str = "") -> dict[str, Any]:
+    """Success rate, error percentiles (p50, p90, max) and the count of each failure
+    cause."""
+    pos = np.array([float(o["position_error_max"]) for o in outs])
+    rot = np.array([float(o["orientation_error_max_deg"]) for o in outs])
+    out: dict[str, Any] = {
+        "samples": len(outs),
+        "success_rate": float(np.mean([bool(o["success"]) for o in outs])),
+        "failures": int(sum(not o["success"] for o in outs)),
+    }
+    for name, v, unit in (("position_error", pos, ""), ("orientation_error", rot, "_deg")):
+        v = np.where(np.isfinite(v), v, np.inf)
+        for q in (50, 90):
+            out[f"{name}_p{q}{unit}"] = float(np.percentile(v, q))
+        out[f"{name}_max{unit}"] = float(v.max())
+    causes = [cause_of(o["cause"]) for o in outs if not o["success"]]
+    out.update({f"failed_{c.replace(' ', '_')}": causes.count(c) for c in CAUSES})
+    return {f"{prefix}{k}": v for k, v in out.items()}
