@@ -20,7 +20,7 @@ from pipeline.runner import prepare, run_pipeline
 log = logging.getLogger(__name__)
 
 #: config groups whose options are files under conf/<group>/
-GROUPS = ("task", "object", "hand", "stage", "profile", "pipeline")
+GROUPS = ("task", "object", "hand", "stage", "profile", "pipeline", "robustness")
 
 
 class PipelineFailed(RuntimeError):

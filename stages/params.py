@@ -247,6 +247,8 @@ class RefineParams:
     parameters: List[RefineParameter] = spec([], min_items=1)
     sigma0: float = spec(gt=0.0, le=1.0)
     error_weight: float = spec(ge=0.0)
+    #: seeds CMA-ES (the perturbation draws have the robustness node's seed)
+    seed: int = spec(0, ge=0)
 
 
 @dataclass

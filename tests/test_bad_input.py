@@ -138,6 +138,22 @@ CASES = [
     (["profile=cii"], "profile: allowed: ci, full; did you mean 'ci'?"),
     (["object=spher"], "object: allowed: ball, box"),
     (["stage=defalt"], "stage: allowed: default; did you mean 'default'?"),
+    # the perturbation set and the refinement (pipeline=robust)
+    (["robustness=wild"], "robustness: allowed: default, mild; did you mean 'mild'?"),
+    (["robustness.friction=[1.2,0.6]"], "robustness.friction: a range [low, high] with low "
+                                        "<= high"),
+    (["robustness.torque_noise=-0.1"], "robustness.torque_noise: must be >= 0.0"),
+    (["+robustness.spin=1"], "robustness.spin: unknown key; allowed: friction"),
+    (["stage.refine.parameters=[{path: track.nope, low: 1.0, high: 2.0}]"],
+     "stage.refine.parameters[0].path: a number under stage.simulate"),
+    (["stage.refine.parameters=[{path: track.squeeze, low: 0.1, high: 1.0}]"],
+     "that setting is not a number (got 'track.squeeze')"),
+    (["stage.refine.parameters=[{path: track.damping_ratio, low: 2.0, high: 1.0}]"],
+     "stage.refine.parameters[0].high: must be > low (2.0)"),
+    (["stage.refine.parameters=[{path: track.damping_ratio, low: 0.0, high: 1.0, log: true}]"],
+     "stage.refine.parameters[0].low: must be > 0 on a log scale"),
+    (["profile.refine.popsize=1"], "profile.refine.popsize: must be >= 2"),
+    (["dask.workers=0"], "dask.workers: must be >= 1"),
     # paths
     (["task.name=x/../../../../escaped"], "task.name"),
     (["task.name=" + "a" * 300], "task.name"),

@@ -11,10 +11,10 @@ candidates times draws are one batch of Dask tasks (stages.sim.evaluate).
 
 The best settings seen (the nominal ones unless a candidate beats them on the training
 draws) are then judged on the held-out set of the ``robustness`` stage, whose runs with the
-nominal settings are the "before". Seeded (``seed``), so a rerun gives the same result, and
-cached like every stage. The hand and the plan are not changed: the entry carries the hand
-files it was tuned for, the refined settings (``refined.yaml``, also as overrides), the
-search history and before/after figures.
+nominal settings are the "before". Seeded (``stage.refine.seed``), so a rerun gives the same
+result, and cached like every stage. The hand and the plan are not changed: the entry
+carries the hand files it was tuned for, the refined settings (``refined.yaml``, also as
+overrides), the search history and before/after figures.
 """
 from __future__ import annotations
 
@@ -64,7 +64,7 @@ def run(ctx: Any) -> dict[str, Any]:
     space = Space(search["parameters"])
     x0 = space.unit(params)
     weight = float(search["error_weight"])
-    es = _cma(x0, float(search["sigma0"]), int(budget["popsize"]), int(c.seed))
+    es = _cma(x0, float(search["sigma0"]), int(budget["popsize"]), int(search["seed"]))
     gens, xs, costs, rates = [], [], [], []
     n_train = len(train)
     with trials(setup, ctx.dask) as evaluate:

@@ -82,7 +82,8 @@ def summary(outs: Sequence[Mapping[str, Any]], prefix: str = "") -> dict[str, An
     for name, v, unit in (("position_error", pos, ""), ("orientation_error", rot, "_deg")):
         v = np.where(np.isfinite(v), v, np.inf)
         for q in (50, 90):
-            out[f"{name}_p{q}{unit}"] = float(np.percentile(v, q))
+            # "higher": a run without figures (inf) is not interpolated into a number
+            out[f"{name}_p{q}{unit}"] = float(np.percentile(v, q, method="higher"))
         out[f"{name}_max{unit}"] = float(v.max())
     causes = [cause_of(o["cause"]) for o in outs if not o["success"]]
     out.update({f"failed_{c.replace(' ', '_')}": causes.count(c) for c in CAUSES})

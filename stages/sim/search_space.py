@@ -18,6 +18,8 @@ class Parameter:
 
     def value(self, x: float) -> float:
         x = float(np.clip(x, 0.0, 1.0))
+        if x in (0.0, 1.0):  # the ends exactly, not through exp(log(.))
+            return self.low if x == 0.0 else self.high
         if self.log:
             return float(np.exp(np.log(self.low) + x * (np.log(self.high) - np.log(self.low))))
         return float(self.low + x * (self.high - self.low))
@@ -51,7 +53,7 @@ class Space:
         """``params`` (stage.simulate) with the point's values put in."""
         out = copy.deepcopy(dict(params))
         for p, v in zip(self.parameters, self.values(x)):
-            put(out, p.path, v)
+            put(out, p.path, float(v))
         return out
 
 

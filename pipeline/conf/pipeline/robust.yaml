@@ -14,5 +14,5 @@ stages:
   refine:
     _target_: stages.refine.run
     needs: [whole_hand, robustness]
-    reads: [task, object, stage.simulate, stage.refine, robustness, profile.refine, seed]
+    reads: [task, object, stage.simulate, stage.refine, robustness, profile.refine]
     summary: [success_before, success_after, cost_nominal, cost_best, evaluations]

@@ -247,3 +247,5 @@ refine:
   # each run's largest tracking error over the success bar (position or orientation, the
   # larger, capped at 2)
   error_weight: 0.2
+  # seeds CMA-ES's sampling (the draws are seeded by the robustness node)
+  seed: 0

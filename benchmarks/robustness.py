@@ -1,0 +1,118 @@
+"""Robustness before and after the CMA-ES refinement (``pipeline=robust``), and the wall time
+of one refinement generation on 1 and on 2 Dask workers.
+
+    .venv/bin/python benchmarks/robustness.py [tasks=a,b,c] [profile=ci] [timing=false]
+                                              [overrides ...]
+
+For every task: the success rate over the held-out perturbation draws (the ``robustness``
+set, which the refinement never optimises on) with the nominal controller settings and with
+the refined ones, the gain in percentage points, the cost on the training draws, and the
+stage's wall time. Unless ``profile=full`` is given, the plans come from the ci profile and
+the refinement runs with the full profile's budget (6 training draws, 6 candidates, 4
+generations). Then one generation of the first task (its candidates times its training
+draws, the same batch of Dask tasks the stage submits) is timed on a local cluster of 1 and
+of 2 worker processes, each cluster warmed up first (its workers' imports are a start-up
+cost, paid once per stage, not per generation).
+
+Runs in a temporary outputs directory unless ``paths.outputs=`` or ``cache.dir=`` says
+otherwise (a catalogue cache makes the plans free).
+"""
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from _args import tasks_profile_overrides  # noqa: E402
+
+DEFAULT_TASKS = ["vertical_rotate", "egg_rotate", "vertical_flip"]
+#: the refinement's budget with ci plans (profile/full.yaml's)
+FULL_BUDGET = ["profile.refine.samples=6", "profile.refine.popsize=6",
+               "profile.refine.generations=4"]
+
+
+def generation_seconds(run, workers: int) -> tuple[float, int]:
+    """One generation's batch of the run's refinement on ``workers`` local workers."""
+    import numpy as np
+    from omegaconf import OmegaConf
+
+    from pipeline.cache import Entry
+    from stages.hands.morphology import Hand
+    from stages.sim import robust
+    from stages.sim.evaluate import trials
+    from stages.sim.perturb import n_links
+    from stages.sim.search_space import Space
+    from stages.sim.trial import Setup
+
+    cfg = run.config
+    node = lambda n: OmegaConf.to_container(n, resolve=True)  # noqa: E731
+    where = run.stages["whole_hand"].path
+    entry = Entry("whole_hand", where.name, where)
+    params = node(cfg.stage.simulate)
+    setup = Setup.from_entry(node(cfg.task), node(cfg.object), params, entry)
+    budget = node(cfg.profile.refine)
+    draws = robust.perturbation_set(node(cfg.robustness), n_links(Hand.from_dict(setup.hand)),
+                                    robust.TRAINING, n=int(budget["samples"]))
+    space = Space(node(cfg.stage.refine)["parameters"])
+    rng = np.random.default_rng(0)
+    xs = np.clip(space.unit(params) + 0.25 * rng.standard_normal((int(budget["popsize"]),
+                                                                  len(space.names))), 0, 1)
+    settings = [space.settings(params, x) for x in xs for _ in draws]
+    with trials(setup, {"workers": workers}) as evaluate:
+        evaluate([params] * workers, draws[:1] * workers)  # the workers' imports
+        t0 = time.perf_counter()
+        evaluate(settings, draws * len(xs))
+        return time.perf_counter() - t0, len(settings)
+
+
+def main(argv: list[str]) -> None:
+    from pipeline import api
+
+    timing = True
+    rest = []
+    for a in argv:
+        if a.startswith("timing="):
+            timing = a[7:].lower() in ("1", "true", "yes")
+        else:
+            rest.append(a)
+    tasks, profile, extra = tasks_profile_overrides(rest)
+    if not any(a.startswith("tasks=") for a in rest):
+        tasks = DEFAULT_TASKS
+    if not any(o.startswith(("paths.outputs=", "cache.dir=")) for o in extra):
+        extra.append(f"paths.outputs={tempfile.mkdtemp(prefix='bench-robustness-')}")
+    budget = [] if profile == "full" else FULL_BUDGET
+    print(f"profile={profile}, pipeline=robust {' '.join(budget + extra)}")
+    print(f"{'task':<22} {'held-out':>8} {'before':>7} {'after':>7} {'gain pp':>8} "
+          f"{'train cost':>11} {'nominal':>8} {'runs':>5} {'seconds':>8}")
+    runs = []
+    for task in tasks:
+        t0 = time.perf_counter()
+        run = api.run([f"task={task}", f"profile={profile}", "pipeline=robust", *budget,
+                       *extra])
+        r = run.stages.get("refine")
+        if r is None or not r.ok:
+            why = r.reason if r is not None else "not reached"
+            failed = [s.name for s in run.stages.values() if not s.ok]
+            print(f"{task:<22} refine did not run: {why or ', '.join(failed)}")
+            continue
+        m = r.metrics
+        print(f"{task:<22} {int(m['after_samples']):>8} {100 * m['success_before']:>6.0f}% "
+              f"{100 * m['success_after']:>6.0f}% {m['success_gain_pp']:>+8.0f} "
+              f"{m['cost_best']:>11.3f} {m['cost_nominal']:>8.3f} {int(m['runs']):>5} "
+              f"{time.perf_counter() - t0:>8.0f}", flush=True)
+        runs.append(run)
+    if timing and runs:
+        print(f"\none generation of {tasks[0]}'s refinement:")
+        print(f"{'workers':>7} {'runs':>5} {'seconds':>8} {'speed-up':>9}")
+        base = None
+        for w in (1, 2):
+            s, n = generation_seconds(runs[0], w)
+            base = base or s
+            print(f"{w:>7} {n:>5} {s:>8.1f} {base / s:>8.2f}x", flush=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

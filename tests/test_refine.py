@@ -1,0 +1,134 @@
+"""The robustness and refine stages end to end (``pipeline=robust``, profile=ci, a small
+perturbation set): seeded and cached, judged on held-out draws that an outsider can rerun
+from the artifacts, and a Dask worker killed mid-batch loses no trial."""
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+import yaml
+from omegaconf import OmegaConf
+
+from pipeline import api
+from pipeline.cache import Entry
+from stages.hands.morphology import Hand
+from stages.sim import robust
+from stages.sim.perturb import n_links
+from stages.sim.search_space import put
+from stages.sim.trial import Setup, run_trial
+
+ARGS = ["task=sphere_translate", "profile=ci", "pipeline=robust", "robustness.samples=2",
+        "profile.refine.popsize=2"]
+
+
+@pytest.fixture(scope="module")
+def robust_run(tmp_path_factory, catalogue_outputs):
+    out = tmp_path_factory.mktemp("robust")
+    args = ARGS + [f"paths.outputs={out}", f"cache.dir={catalogue_outputs / 'cache'}"]
+    return api.run(args), args
+
+
+def _setup(run) -> tuple[Setup, dict, dict]:
+    cfg = run.config
+    node = lambda n: OmegaConf.to_container(n, resolve=True)  # noqa: E731
+    where = run.stages["whole_hand"].path
+    params = node(cfg.stage.simulate)
+    setup = Setup.from_entry(node(cfg.task), node(cfg.object), params,
+                             Entry("whole_hand", where.name, where))
+    return setup, params, node(cfg.robustness)
+
+
+def _same(a: dict, b: dict) -> None:
+    keys = set(a) - {"seconds"}
+    assert keys == set(b) - {"seconds"}
+    for k in keys:
+        assert a[k] == b[k] or (a[k] != a[k] and b[k] != b[k]), k  # nan == nan here
+
+
+def test_a_refinement_is_seeded_cached_and_judged_on_held_out_draws(robust_run):
+    run, args = robust_run
+    rb, ref = run.stages["robustness"], run.stages["refine"]
+    assert rb.ok and ref.ok, (rb.reason, ref.reason)
+    m = ref.metrics
+    # ci budget: 2 training draws, 2 candidates, 1 generation, plus the nominal settings
+    assert m["evaluations"] == 3 and m["runs"] == 3 * 2 + 2
+    assert m["success_before"] == rb.metrics["success_rate"]
+    assert m["cost_best"] <= m["cost_nominal"]
+    h = ref.arrays()
+    assert h["x"].shape == (2, 6) and h["cost"].shape == (2,)
+    assert np.all((h["x"] >= 0) & (h["x"] <= 1))
+    assert len(h["after_success"]) == 2
+    for name in ("hand.urdf", "hand.xml", "history.png", "before_after.png", "refined.yaml"):
+        assert (ref.path / name).is_file(), name
+    assert (ref.path / "hand.urdf").read_bytes() == (
+        run.stages["whole_hand"].path / "hand.urdf").read_bytes()
+    # the same seed again: the same result, recomputed; then a cache hit
+    again = api.run(args + ["force=[refine]"])
+    assert again.stages["refine"].state == "computed"
+    _same(again.stages["refine"].metrics, m)
+    for k, v in again.stages["refine"].arrays().items():
+        assert np.array_equal(v, h[k]), k
+    assert api.run(args).stages["refine"].state == "cached"
+
+
+def test_the_refined_settings_rerun_outside_the_stage_give_its_held_out_verdict(robust_run):
+    run, _ = robust_run
+    ref = run.stages["refine"]
+    setup, params, rb = _setup(run)
+    refined = yaml.safe_load((ref.path / "refined.yaml").read_text())
+    flat = {k: v for k, v in ref.metrics.items() if k.startswith("refined.")}
+    assert len(flat) == 6
+    for key, v in flat.items():
+        put(params, key[len("refined."):], v)
+        node = refined
+        for part in key[len("refined."):].split("."):
+            node = node[part]
+        assert node == pytest.approx(v, rel=1e-12)
+    held = robust.perturbation_set(rb, n_links(Hand.from_dict(setup.hand)))
+    out = run_trial(setup.with_params(params), held[0])
+    h = ref.arrays()
+    assert out["success"] == bool(h["after_success"][0])
+    assert out["position_error_max"] == h["after_position_error_max"][0]
+    assert out["orientation_error_max_deg"] == h["after_orientation_error_max_deg"][0]
+    # and the nominal settings give the robustness stage's verdict on that draw
+    nominal = run_trial(_setup(run)[0], held[0])
+    assert nominal["position_error_max"] == run.stages["robustness"].arrays()[
+        "position_error_max"][0]
+
+
+def test_a_worker_killed_during_a_batch_loses_no_trial(robust_run):
+    import distributed
+
+    from stages.sim.evaluate import trials
+
+    run, _ = robust_run
+    setup, params, rb = _setup(run)
+    held = robust.perturbation_set(rb, n_links(Hand.from_dict(setup.hand)))
+    expect = run.stages["robustness"].arrays()["position_error_max"]
+    draws = held * 2  # two trials per worker: one of them running when its worker dies
+    with trials(setup, {"workers": 2}) as evaluate:
+        client = distributed.get_client()
+        pids = client.run(os.getpid)
+        result: dict = {}
+        worker = threading.Thread(target=lambda: result.update(
+            outs=evaluate([params] * len(draws), draws)))
+        worker.start()
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            busy = [w for w, tasks in client.processing().items() if tasks]
+            if len(busy) == 2:
+                break
+            time.sleep(0.05)
+        assert len(busy) == 2, "the batch never occupied both workers"
+        time.sleep(0.5)
+        victim = busy[0]
+        os.kill(pids[victim], signal.SIGKILL)
+        worker.join(timeout=120)
+        assert not worker.is_alive()
+        assert victim not in client.scheduler_info()["workers"]
+    outs = result["outs"]
+    assert [o["position_error_max"] for o in outs] == list(expect) * 2
