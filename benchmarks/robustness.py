@@ -8,7 +8,7 @@ For every task: the success rate over the held-out perturbation draws (the ``rob
 set, which the refinement never optimises on) with the nominal controller settings and with
 the refined ones, the gain in percentage points, the cost on the training draws, and the
 stage's wall time. Unless ``profile=full`` is given, the plans come from the ci profile and
-the refinement runs with the full profile's budget (6 training draws, 6 candidates, 4
+the refinement runs with the full profile's budget (12 training draws, 6 candidates, 3
 generations). Then one generation of the first task (its candidates times its training
 draws, the same batch of Dask tasks the stage submits) is timed on a local cluster of 1 and
 of 2 worker processes, each cluster warmed up first (its workers' imports are a start-up
@@ -30,8 +30,8 @@ from _args import tasks_profile_overrides  # noqa: E402
 
 DEFAULT_TASKS = ["vertical_rotate", "egg_rotate", "vertical_flip"]
 #: the refinement's budget with ci plans (profile/full.yaml's)
-FULL_BUDGET = ["profile.refine.samples=6", "profile.refine.popsize=6",
-               "profile.refine.generations=4"]
+FULL_BUDGET = ["profile.refine.samples=12", "profile.refine.popsize=6",
+               "profile.refine.generations=3"]
 
 
 def generation_seconds(run, workers: int) -> tuple[float, int]:

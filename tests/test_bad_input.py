@@ -147,7 +147,8 @@ CASES = [
     (["stage.refine.parameters=[{path: track.nope, low: 1.0, high: 2.0}]"],
      "stage.refine.parameters[0].path: a number under stage.simulate"),
     (["stage.refine.parameters=[{path: track.squeeze, low: 0.1, high: 1.0}]"],
-     "that setting is not a number (got 'track.squeeze')"),
+     "stage.refine.parameters[0].path: a number under stage.simulate (such as "
+     "track.damping_ratio); that setting is not a number"),
     (["stage.refine.parameters=[{path: track.damping_ratio, low: 2.0, high: 1.0}]"],
      "stage.refine.parameters[0].high: must be > low (2.0)"),
     (["stage.refine.parameters=[{path: track.damping_ratio, low: 0.0, high: 1.0, log: true}]"],

@@ -23,9 +23,9 @@ simulate:
 refine:
   # the training draws each candidate runs on (apart from the robustness set it is judged on),
   # candidates per generation, generations
-  samples: 6
+  samples: 12
   popsize: 6
-  generations: 4
+  generations: 3
 # sizes refused before anything runs (a plan's frames; variables of one trajectory solve)
 limits:
   max_frames: 5000
