@@ -68,6 +68,8 @@ def run(ctx: Any) -> dict[str, Any]:
     gens, xs, costs, rates = [], [], [], []
     n_train = len(train)
     with trials(setup, ctx.dask) as evaluate:
+        ctx.log(f"{budget['generations']} generations of {budget['popsize']} candidates on "
+                f"{n_train} draws, on {evaluate.where}")
         cost_nominal = rate_nominal = None
         for g in range(int(budget["generations"])):
             X = [np.asarray(x, float) for x in es.ask()]

@@ -32,8 +32,8 @@ def run(ctx: Any) -> dict[str, Any]:
     cfg = OmegaConf.to_container(ctx.cfg.robustness, resolve=True)
     setup = Setup.from_entry(task, obj, params, ctx.inputs["whole_hand"])
     ps = robust.perturbation_set(cfg, n_links(Hand.from_dict(setup.hand)))
-    ctx.log(f"{len(ps)} perturbed runs")
     with trials(setup, ctx.dask) as evaluate:
+        ctx.log(f"{len(ps)} perturbed runs on {evaluate.where}")
         outs = evaluate([params] * len(ps), ps)
     arrays = robust.arrays(outs, ps)
     ctx.save_arrays(**arrays)

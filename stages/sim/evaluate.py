@@ -14,13 +14,10 @@ from __future__ import annotations
 
 import sys
 from contextlib import contextmanager
-from typing import Any, Callable, Iterator, Mapping, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
 from stages.sim.perturb import Perturbation
 from stages.sim.trial import Setup, run_trial
-
-#: a map of trials: (settings per trial, perturbation per trial) -> outcome per trial
-Evaluate = Callable[[Sequence[Mapping[str, Any]], Sequence[Perturbation]], list[dict]]
 
 
 def _trial(setup: Setup, params: Mapping[str, Any], p: Perturbation) -> dict[str, Any]:
@@ -44,32 +41,39 @@ def _existing_client() -> tuple[Any, bool] | None:
         return None
 
 
-def _batch(client: Any, setup: Setup) -> Evaluate:
-    def evaluate(params: Sequence[Mapping[str, Any]], ps: Sequence[Perturbation]
+class Batch:
+    """Runs of one setup on a Dask client: ``batch(settings, perturbations)`` is one outcome
+    per (settings, perturbation) pair, in their order; ``where`` says which cluster."""
+
+    def __init__(self, client: Any, setup: Setup, where: str) -> None:
+        self.client, self.setup, self.where = client, setup, where
+
+    def __call__(self, params: Sequence[Mapping[str, Any]], ps: Sequence[Perturbation]
                  ) -> list[dict]:
-        # the setup travels with every task (a few hundred kB), not as scattered data that
-        # a lost worker could take with it
-        futures = [client.submit(_trial, setup, dict(s), p, pure=False)
+        # the setup travels with every task (tens of kB), not as scattered data that a lost
+        # worker could take with it
+        futures = [self.client.submit(_trial, self.setup, dict(s), p, pure=False)
                    for s, p in zip(params, ps)]
-        return client.gather(futures)
-    return evaluate
+        return self.client.gather(futures)
 
 
 @contextmanager
-def trials(setup: Setup, dask: Mapping[str, Any] | None = None) -> Iterator[Evaluate]:
-    """A map of trials of ``setup`` for as long as the context lives (see the module)."""
+def trials(setup: Setup, dask: Mapping[str, Any] | None = None) -> Iterator[Batch]:
+    """Runs of ``setup`` on Dask for as long as the context lives (see the module)."""
     found = _existing_client()
     if found is not None and found[1]:
         from distributed import worker_client
 
         with worker_client() as client:
-            yield _batch(client, setup)
+            yield Batch(client, setup, "the cluster of this Dask job")
         return
     if found is not None:
-        yield _batch(found[0], setup)
+        yield Batch(found[0], setup, "this process's Dask client")
         return
     from pipeline.cluster import dask_client
 
     dask = dict(dask or {})
-    with dask_client(dask.get("address"), int(dask.get("workers", 2))) as client:
-        yield _batch(client, setup)
+    address, workers = dask.get("address"), int(dask.get("workers", 2))
+    with dask_client(address, workers) as client:
+        yield Batch(client, setup, f"the scheduler at {address}" if address
+                    else f"a local cluster of {workers} worker processes")

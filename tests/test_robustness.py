@@ -27,13 +27,28 @@ ARGS = ["task=sphere_translate", "profile=ci", "pipeline=robust", "robustness.sa
 
 @pytest.fixture(scope="module")
 def robust_run(tmp_path_factory, catalogue_outputs):
+    """The robust DAG as a one-job sweep on the Dask launcher: the job's robustness and
+    refine runs go to the sweep's own cluster. (The run, the arguments of a single run of
+    the same config.)"""
+    import subprocess
+
+    from tests.conftest import REPO, pipeline_args
+
     out = tmp_path_factory.mktemp("robust")
     args = ARGS + [f"paths.outputs={out}", f"cache.dir={catalogue_outputs / 'cache'}"]
-    return api.run(args), args
+    sweep_args = pipeline_args(out, *args[:-2], f"cache.dir={catalogue_outputs / 'cache'}",
+                               "hydra/launcher=dask", "hydra.launcher.n_workers=2",
+                               "hydra.launcher.progress=false", fixture=False, flags=("-m",))
+    res = subprocess.run(sweep_args, cwd=REPO, capture_output=True, text=True, timeout=900)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    (sweep,) = (out / "multirun").iterdir()
+    log = (sweep / "0" / "app.log").read_text()
+    run = api.load(sweep / "0" / "run")
+    return run, args, log
 
 
 def _setup(run) -> tuple[Setup, dict, dict]:
-    cfg = run.config
+    cfg = OmegaConf.load(run.path / "config.yaml")
     node = lambda n: OmegaConf.to_container(n, resolve=True)  # noqa: E731
     where = run.stages["whole_hand"].path
     params = node(cfg.stage.simulate)
@@ -50,7 +65,10 @@ def _same(a: dict, b: dict) -> None:
 
 
 def test_a_refinement_is_seeded_cached_and_judged_on_held_out_draws(robust_run):
-    run, args = robust_run
+    run, args, log = robust_run
+    # inside a sweep, on the sweep's cluster
+    assert "2 perturbed runs on the cluster of this Dask job" in log, log[-2000:]
+    assert "on 2 draws, on the cluster of this Dask job" in log, log[-2000:]
     rb, ref = run.stages["robustness"], run.stages["refine"]
     assert rb.ok and ref.ok, (rb.reason, ref.reason)
     m = ref.metrics
@@ -66,7 +84,10 @@ def test_a_refinement_is_seeded_cached_and_judged_on_held_out_draws(robust_run):
         assert (ref.path / name).is_file(), name
     assert (ref.path / "hand.urdf").read_bytes() == (
         run.stages["whole_hand"].path / "hand.urdf").read_bytes()
-    # the same seed again: the same result, recomputed; then a cache hit
+    assert (rb.path / "robustness.png").is_file() and (rb.path / "runs.json").is_file()
+    assert rb.metrics["samples"] == 2
+    # the same seed again, outside a sweep (a local cluster of its own): the same result,
+    # recomputed; then a cache hit
     again = api.run(args + ["force=[refine]"])
     assert again.stages["refine"].state == "computed"
     _same(again.stages["refine"].metrics, m)
@@ -76,7 +97,7 @@ def test_a_refinement_is_seeded_cached_and_judged_on_held_out_draws(robust_run):
 
 
 def test_the_refined_settings_rerun_outside_the_stage_give_its_held_out_verdict(robust_run):
-    run, _ = robust_run
+    run = robust_run[0]
     ref = run.stages["refine"]
     setup, params, rb = _setup(run)
     refined = yaml.safe_load((ref.path / "refined.yaml").read_text())
@@ -105,7 +126,7 @@ def test_a_worker_killed_during_a_batch_loses_no_trial(robust_run):
 
     from stages.sim.evaluate import trials
 
-    run, _ = robust_run
+    run = robust_run[0]
     setup, params, rb = _setup(run)
     held = robust.perturbation_set(rb, n_links(Hand.from_dict(setup.hand)))
     expect = run.stages["robustness"].arrays()["position_error_max"]
@@ -132,3 +153,4 @@ def test_a_worker_killed_during_a_batch_loses_no_trial(robust_run):
         assert victim not in client.scheduler_info()["workers"]
     outs = result["outs"]
     assert [o["position_error_max"] for o in outs] == list(expect) * 2
+
