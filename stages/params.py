@@ -373,7 +373,9 @@ def check_params(cfg: DictConfig) -> None:
 
                 raise ConfigError(f"robustness.{key}", "a range [low, high] with low <= high",
                                   robust[key])
-    check_refine((stage or {}).get("refine"), (stage or {}).get("simulate"))
+    stages = OmegaConf.to_container(cfg.pipeline, resolve=False).get("stages") or {}
+    if "refine" in stages and (stages["refine"] or {}).get("enabled", True):
+        check_refine((stage or {}).get("refine"), (stage or {}).get("simulate"))
 
 
 def check_refine(refine: dict | None, simulate: dict | None) -> None:
@@ -395,3 +397,11 @@ def check_refine(refine: dict | None, simulate: dict | None) -> None:
             raise ConfigError(f"{key}.path", "a number under stage.simulate (such as "
                               "track.damping_ratio); that setting is "
                               + ("missing" if node is None else "not a number"), p["path"])
+    # settings of a controller the run does not use would leave the search nothing to do
+    used = (simulate or {}).get("controller", "track")
+    other = {"track": "object_impedance", "object_impedance": "track"}.get(used)
+    paths = [str(p["path"]) for p in refine["parameters"]]
+    if other and all(p.startswith(other + ".") for p in paths):
+        raise ConfigError("stage.refine.parameters", f"settings the controller "
+                          f"stage.simulate.controller={used} uses (every one given is under "
+                          f"{other}.)", paths)
