@@ -33,8 +33,11 @@ def test_a_set_is_a_function_of_its_seed_and_stays_in_its_ranges():
     dl = np.array([p.link_length for p in a])
     assert m.min() >= 0.8 and m.max() <= 1.2 and np.ptp(m) > 0.3
     assert f.min() >= 0.6 and f.max() <= 1.2 and np.ptp(f) > 0.4
-    assert np.abs(dp).max() <= 0.003 and np.abs(dp).max() > 0.0025
-    assert np.abs(dr).max() <= np.radians(3.0) + 1e-15
+    # the start offsets within a ball, filling it
+    r, ang = np.linalg.norm(dp, axis=1), np.linalg.norm(dr, axis=1)
+    assert r.max() <= 0.003 and r.max() > 0.0025 and np.median(r) > 0.002
+    assert ang.max() <= np.radians(3.0) + 1e-15 and ang.max() > np.radians(2.5)
+    assert np.abs(dp / r[:, None]).mean(axis=0) == pytest.approx([0.5] * 3, abs=0.15)
     assert dl.shape == (40, 9) and np.abs(dl).max() <= 0.0005
     assert all(abs(p.tip_radius) <= 0.0005 and p.torque_noise == 0.02 for p in a)
     assert len({p.noise_seed for p in a}) == 40
@@ -45,11 +48,17 @@ def test_a_set_is_a_function_of_its_seed_and_stays_in_its_ranges():
 
 def test_the_held_out_and_training_draws_are_disjoint_streams_of_one_seed():
     held = robust.perturbation_set(SET, 6)
-    train = robust.perturbation_set(SET, 6, robust.TRAINING, n=40)
+    train = robust.perturbation_set(SET, 6, robust.TRAINING, n=12)
     assert held == robust.perturbation_set(SET, 6) and len(held) == 40
     masses = {p.mass_scale for p in held}
     assert not masses & {p.mass_scale for p in train}
     assert robust.perturbation_set({**SET, "seed": 4}, 6) != held
+    # the training draws are a Latin hypercube: one draw in each twelfth of every range
+    for values, lo, hi in (([p.mass_scale for p in train], 0.8, 1.2),
+                           ([p.friction_scale for p in train], 0.6, 1.2),
+                           ([p.tip_radius for p in train], -0.0005, 0.0005)):
+        bins = np.floor((np.asarray(values) - lo) / (hi - lo) * 12).astype(int)
+        assert sorted(bins) == list(range(12))
 
 
 def test_a_perturbed_hand_is_built_with_the_draws_tolerances():

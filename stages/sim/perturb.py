@@ -5,7 +5,7 @@ Each draw scales the object's mass and inertia and the friction coefficient (fin
 table alike), moves the object's start pose, changes every fingertip radius and link length
 by a manufacturing tolerance, and adds white noise to every drive's torque. The controller
 is not told: it keeps the plan's mass, friction and hand. Draws are uniform within the
-stated ranges (per axis for the start offsets), the torque noise Gaussian; a set is a pure
+stated ranges (the start offsets within a ball), the torque noise Gaussian; a set is a pure
 function of its seed, so the same seed gives the same set on any machine.
 """
 from __future__ import annotations
@@ -49,22 +49,39 @@ class Perturbation:
                 "torque_noise": self.torque_noise}
 
 
-def draw(cfg: Mapping[str, Any], n: int, seed: int, n_links: int) -> list[Perturbation]:
+def _direction(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Unit vectors (n, 3), uniform on the sphere for u, v uniform in [0, 1]."""
+    z = 2.0 * u - 1.0
+    r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
+    phi = 2.0 * np.pi * v
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+
+
+def draw(cfg: Mapping[str, Any], n: int, seed: int, n_links: int,
+         latin: bool = False) -> list[Perturbation]:
     """``n`` draws from the ranges of a ``robustness`` node, for a hand of ``n_links``
-    links."""
+    links. The start offsets are uniform in a ball: a position within ``position`` of the
+    nominal one, an orientation within ``rotation_deg`` about an axis uniform on the sphere.
+    ``latin``: a Latin hypercube over every quantity, so that a few draws cover each range
+    evenly (the refinement's training draws); otherwise independent draws."""
     rng = np.random.default_rng(int(seed))
+    d = 9 + n_links
+    if latin:
+        from scipy.stats import qmc
+
+        U = qmc.LatinHypercube(d, seed=rng).random(n)
+    else:
+        U = rng.uniform(0.0, 1.0, (n, d))
     lo_m, hi_m = (float(v) for v in cfg["mass"])
     lo_f, hi_f = (float(v) for v in cfg["friction"])
-    pos, rot = float(cfg["position"]), np.radians(float(cfg["rotation_deg"]))
-    tip, link = float(cfg["tip_radius"]), float(cfg["link_length"])
-    # every quantity drawn for every sample, whatever its range, so that narrowing one
-    # range leaves the others' draws as they were
-    mass = rng.uniform(lo_m, hi_m, n)
-    friction = rng.uniform(lo_f, hi_f, n)
-    dp = rng.uniform(-1.0, 1.0, (n, 3)) * pos
-    dr = rng.uniform(-1.0, 1.0, (n, 3)) * rot
-    dtip = rng.uniform(-1.0, 1.0, n) * tip
-    dlink = rng.uniform(-1.0, 1.0, (n, n_links)) * link
+    mass = lo_m + U[:, 0] * (hi_m - lo_m)
+    friction = lo_f + U[:, 1] * (hi_f - lo_f)
+    # radius^(1/3): uniform in the ball's volume
+    dp = _direction(U[:, 2], U[:, 3]) * (float(cfg["position"]) * np.cbrt(U[:, 4]))[:, None]
+    rot = np.radians(float(cfg["rotation_deg"]))
+    dr = _direction(U[:, 5], U[:, 6]) * (rot * np.cbrt(U[:, 7]))[:, None]
+    dtip = (2.0 * U[:, 8] - 1.0) * float(cfg["tip_radius"])
+    dlink = (2.0 * U[:, 9:] - 1.0) * float(cfg["link_length"])
     noise_seed = rng.integers(0, 2**31 - 1, n)
     noise = float(cfg["torque_noise"])
     return [Perturbation(float(mass[i]), float(friction[i]), tuple(dp[i].tolist()),

@@ -1,9 +1,10 @@
 """Figures of a batch of perturbed runs: the success rate, error percentiles and failure
 causes the robustness stage reports, and the cost the refinement minimises.
 
-Two disjoint sets come from one ``robustness`` node: the held-out set (``samples`` draws)
-that both stages judge a controller on, and the training draws the refinement optimises on.
-They are separate streams of the node's seed, so no training draw is ever a held-out one.
+Two disjoint sets come from one ``robustness`` node: the held-out set (``samples``
+independent draws) that both stages judge a controller on, and the training draws the
+refinement optimises on (a Latin hypercube). They are separate streams of the node's seed,
+so no training draw is ever a held-out one.
 """
 from __future__ import annotations
 
@@ -24,9 +25,12 @@ ERROR_CAP = 2.0
 
 def perturbation_set(cfg: Mapping[str, Any], n_links: int, stream: int = HELD_OUT,
                      n: int | None = None) -> list[Perturbation]:
-    """The held-out set (``cfg['samples']`` draws) or ``n`` training draws."""
+    """The held-out set (``cfg['samples']`` independent draws) or ``n`` training draws (a
+    Latin hypercube: a few draws that cover every range, so that the refinement is not
+    tuned to a corner of the set)."""
     count = int(cfg["samples"]) if n is None else int(n)
-    return draw(cfg, count, _seed(int(cfg["seed"]), stream), n_links)
+    return draw(cfg, count, _seed(int(cfg["seed"]), stream), n_links,
+                latin=stream == TRAINING)
 
 
 def _seed(seed: int, stream: int) -> int:
