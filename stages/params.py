@@ -307,7 +307,8 @@ class RobustnessParams:
     #: scale ranges [low, high] of the mass and the friction coefficient
     mass: List[float] = spec([], length=2, items={"gt": 0.0})
     friction: List[float] = spec([], length=2, items={"gt": 0.0})
-    #: half-widths: start position (m) and rotation (deg), tip radius and link lengths (m)
+    #: the start offsets' largest size, position (m) and rotation (deg); half-widths of the
+    #: tip radius and link length changes (m)
     position: float = spec(ge=0.0)
     rotation_deg: float = spec(ge=0.0, le=180.0)
     tip_radius: float = spec(ge=0.0)
