@@ -35,6 +35,27 @@ class ClusterError(RuntimeError):
     """The cluster could not be started or reached; the message is one line."""
 
 
+def current() -> tuple[str, Any]:
+    """What Dask this process has: ("worker", None) inside a Dask worker, ("client", the
+    client) with a default client, ("none", None) otherwise (without importing distributed
+    when nothing has: its import costs half a second)."""
+    import sys
+
+    if "distributed" not in sys.modules:
+        return "none", None
+    from distributed import get_client, get_worker
+
+    try:
+        get_worker()
+        return "worker", None
+    except ValueError:
+        pass
+    try:
+        return "client", get_client()
+    except ValueError:
+        return "none", None
+
+
 def dashboard_bind(address: str | None) -> str:
     """Where the dashboard listens: an address without a host (":0", "8787", ":8787") binds
     to 127.0.0.1, not to every interface as distributed would; a host given is kept."""

@@ -121,6 +121,26 @@ def test_the_refined_settings_rerun_outside_the_stage_give_its_held_out_verdict(
         "position_error_max"][0]
 
 
+def test_the_controller_is_not_told_the_draw(robust_run):
+    """Under a heavier, slipperier draw the scene has the draw's mass and friction, while the
+    controller's object feedback keeps the nominal mass in its gains."""
+    from dataclasses import replace
+
+    from stages.sim.trial import execute, object_model
+
+    setup, params, rb = _setup(robust_run[0])
+    p = replace(robust.perturbation_set(rb, n_links(Hand.from_dict(setup.hand)))[0],
+                mass_scale=1.2, friction_scale=0.7)
+    _, sim, _, scene, ctl = execute(setup, p)
+    mass = object_model(setup.obj).mass
+    assert scene.model.body_mass[scene.object_body] == pytest.approx(1.2 * mass)
+    assert scene.model.geom_friction[scene.object_geom, 0] == pytest.approx(
+        0.7 * float(setup.task["mu"]))
+    omega = float(params["track"]["object_feedback"]["omega"])
+    assert ctl.feedback.K[:3] == pytest.approx(mass * omega**2)
+    assert np.isfinite(sim["object_pos"]).all()
+
+
 def test_a_worker_killed_during_a_batch_loses_no_trial(robust_run):
     import distributed
 

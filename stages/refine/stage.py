@@ -96,7 +96,7 @@ def run(ctx: Any) -> dict[str, Any]:
         best = space.settings(params, x_best)
         after = evaluate([best] * len(held), held)
     a_after = robust.arrays(after, held)
-    a_before = {k: v for k, v in before.arrays().items()}
+    a_before = before.arrays()
     values = np.array([space.values(x) for x in xs])
     ctx.save_arrays(generation=np.asarray(gens), x=np.asarray(xs), values=values,
                     cost=costs_a, training_success=np.asarray(rates),

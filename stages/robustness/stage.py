@@ -26,10 +26,9 @@ from stages.viz.robustness import success_by_axis
 
 def run(ctx: Any) -> dict[str, Any]:
     t0 = time.perf_counter()
-    cfg_ = ctx.cfg
-    task, obj, params = (OmegaConf.to_container(n, resolve=True)
-                         for n in (cfg_.task, cfg_.object, cfg_.stage.simulate))
-    cfg = OmegaConf.to_container(ctx.cfg.robustness, resolve=True)
+    c = ctx.cfg
+    task, obj, params, cfg = (OmegaConf.to_container(n, resolve=True)
+                              for n in (c.task, c.object, c.stage.simulate, c.robustness))
     setup = Setup.from_entry(task, obj, params, ctx.inputs["whole_hand"])
     ps = robust.perturbation_set(cfg, n_links(Hand.from_dict(setup.hand)))
     with trials(setup, ctx.dask) as evaluate:

@@ -12,7 +12,6 @@ scheduler runs its tasks again elsewhere (``distributed.scheduler.allowed-failur
 """
 from __future__ import annotations
 
-import sys
 from contextlib import contextmanager
 from typing import Any, Iterator, Mapping, Sequence
 
@@ -22,23 +21,6 @@ from stages.sim.trial import Setup, run_trial
 
 def _trial(setup: Setup, params: Mapping[str, Any], p: Perturbation) -> dict[str, Any]:
     return run_trial(setup.with_params(params), p)
-
-
-def _existing_client() -> tuple[Any, bool] | None:
-    """(client, inside a worker) when this process already has Dask."""
-    if "distributed" not in sys.modules:
-        return None
-    from distributed import get_client, get_worker
-
-    try:
-        get_worker()
-        return None, True
-    except ValueError:
-        pass
-    try:
-        return get_client(), False
-    except ValueError:
-        return None
 
 
 class Batch:
@@ -60,17 +42,18 @@ class Batch:
 @contextmanager
 def trials(setup: Setup, dask: Mapping[str, Any] | None = None) -> Iterator[Batch]:
     """Runs of ``setup`` on Dask for as long as the context lives (see the module)."""
-    found = _existing_client()
-    if found is not None and found[1]:
+    from pipeline.cluster import current, dask_client
+
+    kind, found = current()
+    if kind == "worker":
         from distributed import worker_client
 
         with worker_client() as client:
             yield Batch(client, setup, "the cluster of this Dask job")
         return
-    if found is not None:
-        yield Batch(found[0], setup, "this process's Dask client")
+    if kind == "client":
+        yield Batch(found, setup, "this process's Dask client")
         return
-    from pipeline.cluster import dask_client
 
     dask = dict(dask or {})
     address, workers = dask.get("address"), int(dask.get("workers", 2))

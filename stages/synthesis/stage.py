@@ -9,7 +9,6 @@ the hand (URDF, MJCF, morphology.json), keyframe arrays, metrics, a figure and a
 from __future__ import annotations
 
 import json
-import sys
 from typing import Any
 
 import numpy as np
@@ -33,20 +32,10 @@ def _mapper():
     that drives the pipeline under a ``distributed.Client``). Inside a Dask worker (a sweep
     job, the regression) the starts run in turn: the cluster is already busy with the jobs,
     and starts that shared the worker's process would only contend for its GIL."""
-    if "distributed" not in sys.modules:
-        return None  # no client nor worker without it (and its import costs half a second)
-    try:
-        from distributed import get_client, get_worker
-    except ImportError:
-        return None
-    try:
-        get_worker()
-        return None
-    except ValueError:
-        pass
-    try:
-        client = get_client()
-    except ValueError:
+    from pipeline.cluster import current
+
+    kind, client = current()
+    if kind != "client":
         return None
 
     def run(fn, args):
