@@ -115,6 +115,10 @@ class SegmentConfig:
     points: Optional[List[Any]] = spec(None, min_items=1, items={"length": 3, "numbers": True})
 
 
+CONTACTS_SAYS = ("a list of points [x, y, z] on the object's surface (object frame, m), or "
+                 "auto (the contacts stage chooses task.n_contacts of them)")
+
+
 @dataclass
 class TaskConfig:
     #: names the run directory, so it is a plain file name
@@ -131,8 +135,12 @@ class TaskConfig:
     table: Any = spec(None, schema=TableConfig)
     start: PoseConfig = field(default_factory=PoseConfig)
     motion: List[SegmentConfig] = spec([], min_items=1)
-    #: initial finger contacts, object frame (m); each must lie on the surface
-    contacts: List[Any] = spec([], min_items=1, items={"length": 3, "numbers": True})
+    #: initial finger contacts, object frame (m); each must lie on the surface. Or ``auto``:
+    #: the contacts stage chooses ``n_contacts`` of them (typed Any for that word)
+    contacts: Any = spec([], min_items=1, items={"length": 3, "numbers": True},
+                         word="auto", word_says=CONTACTS_SAYS)
+    #: how many contacts ``contacts: auto`` chooses
+    n_contacts: Optional[int] = spec(None, ge=2, le=8)
     #: object points touching the environment (table, pen tip on paper), object frame
     environment_contacts: List[Any] = spec([], items={"length": 3, "numbers": True})
     #: a point fixed on the object that ee_path segments steer (drawing tasks), object frame

@@ -56,6 +56,11 @@ def check_finite(node: Any, key: str = "") -> None:
 def _check_value(key: str, value: Any, meta: dict) -> None:
     if value is None:
         return
+    if "word" in meta and not isinstance(value, list):
+        # a list, or the one word that stands for it
+        if value != meta["word"]:
+            raise ConfigError(key, meta.get("word_says", f"a list or {meta['word']}"), value)
+        return
     if "choices" in meta and value not in meta["choices"]:
         raise ConfigError(key, "allowed: " + ", ".join(map(str, meta["choices"]))
                           + did_you_mean(value, map(str, meta["choices"])), value)

@@ -9,7 +9,12 @@ from omegaconf import OmegaConf
 
 
 def stage_nodes(ctx: Any, name: str) -> tuple[dict, dict, dict, dict]:
-    """(task, object, stage.<name>, profile.<name>) of the stage's config."""
+    """(task, object, stage.<name>, profile.<name>) of the stage's config; where the stage
+    has the contacts stage upstream, the task's contacts are the ones it chose or kept."""
     cfg = ctx.cfg
-    return tuple(OmegaConf.to_container(node, resolve=True)  # type: ignore[return-value]
-                 for node in (cfg.task, cfg.object, cfg.stage[name], cfg.profile[name]))
+    task, obj, params, budget = (OmegaConf.to_container(node, resolve=True)
+                                 for node in (cfg.task, cfg.object, cfg.stage[name],
+                                              cfg.profile[name]))
+    if "contacts" in ctx.inputs:
+        task["contacts"] = ctx.inputs["contacts"].arrays()["contacts"].tolist()
+    return task, obj, params, budget  # type: ignore[return-value]

@@ -132,6 +132,16 @@ class GraspQualityParams:
 
 
 @dataclass
+class ContactsParams:
+    approach_deg: float = spec(gt=0.0, le=180.0)
+    tip_radius: float = spec(gt=0.0)
+    table_clearance: float = spec(ge=0.0)
+    edge_margin: float = spec(ge=0.0)
+    edges: int = spec(ge=3)
+    exact_tol: float = spec(gt=0.0, lt=1.0)
+
+
+@dataclass
 class SimSceneParams:
     timestep: float = spec(gt=0.0, le=0.01)
     impratio: float = spec(ge=1.0)
@@ -258,6 +268,7 @@ class StageParams:
     synthesis: Optional[SynthesisParams] = None
     whole_hand: Optional[WholeHandParams] = None
     grasp_quality: Optional[GraspQualityParams] = None
+    contacts: Optional[ContactsParams] = None
     simulate: Optional[SimulateParams] = None
     refine: Optional[RefineParams] = None
 
@@ -282,6 +293,14 @@ class SynthesisBudget(IterationBudget):
 class GraspQualityBudget:
     stride: int = spec(ge=1)
     exact_every: int = spec(ge=1)
+
+
+@dataclass
+class ContactsBudget:
+    samples: int = spec(ge=10)
+    starts: int = spec(ge=1)
+    rounds: int = spec(ge=1)
+    candidates: int = spec(ge=1)
 
 
 @dataclass
@@ -336,6 +355,7 @@ class ProfileParams:
     synthesis: Optional[SynthesisBudget] = None
     whole_hand: Optional[IterationBudget] = None
     grasp_quality: Optional[GraspQualityBudget] = None
+    contacts: Optional[ContactsBudget] = None
     simulate: Optional[SimulateBudget] = None
     refine: Optional[RefineBudget] = None
     limits: Limits = field(default_factory=Limits)

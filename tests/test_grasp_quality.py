@@ -10,9 +10,9 @@ import pytest
 
 from stages.grasp_quality.analysis import balance_matrix, required_wrenches
 from stages.grasp_quality.forces import GraspForces
-from stages.grasp_quality.wrench import (exact_epsilon, l1_quality, linf_epsilon,
-                                         linf_quality, pyramid_edges, support, wrench_maps,
-                                         wrenches)
+from stages.grasp.wrench import (exact_epsilon, l1_quality, linf_epsilon,
+                                 linf_quality, pyramid_edges, support, wrench_maps,
+                                 wrenches)
 
 
 def tetrahedron(radius: float = 0.04):

@@ -10,8 +10,8 @@ import numpy as np
 
 from stages.geometry import so3
 from stages.grasp_quality.forces import GraspForces
-from stages.grasp_quality.wrench import (exact_epsilon, l1_quality, linf_epsilon,
-                                         linf_quality, pyramid_edges, wrench_maps, wrenches)
+from stages.grasp.wrench import (exact_epsilon, l1_quality, linf_epsilon,
+                                 linf_quality, pyramid_edges, wrench_maps, wrenches)
 from stages.hands.kinematics import finger_fk, point_jacobian, tip_point
 from stages.hands.morphology import Hand
 

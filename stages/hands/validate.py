@@ -142,7 +142,9 @@ def check_hand(cfg: DictConfig) -> None:
     except (KeyError, TypeError, ValueError) as exc:
         raise ConfigError("hand", f"the reference hand does not build: {exc}",
                           hand.get("name")) from None
-    contacts = len(OmegaConf.to_container(cfg.task, resolve=True).get("contacts") or [])
+    from stages.tasks.model import hand_contact_count
+
+    contacts = hand_contact_count(OmegaConf.to_container(cfg.task, resolve=True))
     if len(built.fingers) < contacts:
         raise ConfigError("hand.fingers", f"the task has {contacts} hand contacts and each "
                           f"needs a finger of its own; the hand has {len(built.fingers)}")

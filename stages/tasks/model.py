@@ -25,6 +25,13 @@ class ObjectModel:
         return cls(shape, mass, inertia)
 
 
+def hand_contact_count(task: Mapping[str, Any]) -> int:
+    """How many fingertip contacts the task has: given, or ``n_contacts`` to be chosen."""
+    if task.get("contacts") == "auto":
+        return int(task.get("n_contacts") or 0)
+    return len(task.get("contacts") or [])
+
+
 def gravity_vector(task: Mapping[str, Any]) -> np.ndarray:
     return np.array([0.0, 0.0, -GRAVITY]) if task.get("gravity", True) else np.zeros(3)
 

@@ -7,6 +7,7 @@ from omegaconf import DictConfig, OmegaConf
 from pipeline.errors import ConfigError
 from pipeline.schema import MESH_SAYS
 from stages.geometry.shapes import make_shape
+from stages.tasks.model import hand_contact_count
 
 #: initial contacts must lie on the object surface within this distance (m)
 SURFACE_TOL = 1e-3
@@ -20,9 +21,17 @@ def check_task(cfg: DictConfig) -> None:
     except (OSError, ValueError) as exc:
         raise ConfigError("object.mesh", f"cannot be read as a triangle mesh ({exc}); "
                           + MESH_SAYS, obj.get("mesh")) from None
+    if task.get("contacts") == "auto":
+        if task.get("n_contacts") is None:
+            raise ConfigError("task.n_contacts", "required with task.contacts: auto (how many "
+                              "fingertip contacts to choose, 2 to 8)")
+    elif task.get("n_contacts") is not None:
+        raise ConfigError("task.n_contacts", "only with task.contacts: auto (the given "
+                          f"contacts are {len(task.get('contacts') or [])})",
+                          task["n_contacts"])
     for key in ("contacts", "environment_contacts"):
         pts = task.get(key) or []
-        if not pts:
+        if not pts or pts == "auto":
             continue
         d = shape.signed_distance(np.asarray(pts, dtype=float))
         for i, di in enumerate(np.atleast_1d(d)):
@@ -111,7 +120,7 @@ def check_size(cfg: DictConfig) -> None:
                           f"{frames} frames; at most profile.limits.max_frames = "
                           f"{lim.max_frames}", task["dt"])
     hand = OmegaConf.to_container(cfg.hand, resolve=True) if cfg.get("hand") else {}
-    n_hand = len(task.get("contacts") or [])
+    n_hand = hand_contact_count(task)
     n_env = len(task.get("environment_contacts") or [])
     if hand.get("kind") == "reference":
         if hand.get("builder") == "dh":

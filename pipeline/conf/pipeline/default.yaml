@@ -8,9 +8,14 @@ stages:
     needs: []
     reads: [task, object, profile.motion]
     summary: [frames, duration, path_length, rotation_deg]
+  contacts:
+    _target_: stages.contacts.run
+    needs: [motion]
+    reads: [task, object, stage.contacts, profile.contacts, seed]
+    summary: [source, epsilon, n_contacts, separation_min, approach_angle_max_deg]
   floating:
     _target_: stages.floating.run
-    needs: [motion]
+    needs: [motion, contacts]
     reads: [task, object, stage.floating, profile.floating, seed]
     summary: [iterations, ne_force_max, friction_ratio_max, final_position_error, final_orientation_error_deg]
   synthesis:
@@ -27,7 +32,7 @@ stages:
     summary: [fingers, joints_total, reach_miss_max]
   whole_hand:
     _target_: stages.whole_hand.run
-    needs: [motion, floating, "${hand.stage}"]
+    needs: [motion, contacts, floating, "${hand.stage}"]
     reads: [task, object, hand, stage.floating, stage.whole_hand, profile.whole_hand, seed]
     summary: [iterations, tip_contact_distance_max, penetration_max, torque_ratio_max, ne_force_max]
   grasp_quality:

@@ -2,6 +2,13 @@
 name: ci
 motion:
   dt_scale: 2.0
+contacts:
+  # automatic contacts: surface samples, seeded starts, coordinate-ascent rounds per start,
+  # samples tried per contact and round
+  samples: 300
+  starts: 4
+  rounds: 4
+  candidates: 24
 floating:
   iteration_scale: 1.0
 synthesis:

@@ -3,6 +3,13 @@ name: full
 motion:
   # multiplies the task's time step (coarser plans are cheaper for every later stage)
   dt_scale: 1.0
+contacts:
+  # automatic contacts: surface samples, seeded starts, coordinate-ascent rounds per start,
+  # samples tried per contact and round
+  samples: 600
+  starts: 12
+  rounds: 8
+  candidates: 48
 floating:
   # multiplies the iterations of every continuation step
   iteration_scale: 1.0

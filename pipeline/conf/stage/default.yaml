@@ -149,6 +149,21 @@ whole_hand:
     # stop once the cost falls by less than stall_tol (relative) over stall_window steps
     stall_window: 10
     stall_tol: 1.0e-3
+contacts:
+  # where the fingers may first touch (task.contacts: auto chooses them; given ones are
+  # measured against the same limits): each contact's outward normal within approach_deg of
+  # the direction from the object towards the palm (90: the palm's half-space) and a
+  # fingertip of tip_radius on it clear of the table by table_clearance (m), at every frame
+  # of the commanded path with the contact carried on the object; contacts more than two tip
+  # radii apart and at least edge_margin (m) from an edge of the surface
+  approach_deg: 90.0
+  tip_radius: ${stage.synthesis.tip_radius}
+  table_clearance: 0.002
+  edge_margin: ${stage.synthesis.tip_radius}
+  # the quality maximised: the grasp-quality stage's exact-cone epsilon (its pyramid edges
+  # and tolerance)
+  edges: ${stage.grasp_quality.edges}
+  exact_tol: ${stage.grasp_quality.exact_tol}
 grasp_quality:
   # friction-pyramid edges per contact for the wrench spaces
   edges: 8
