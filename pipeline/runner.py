@@ -146,8 +146,9 @@ def prepare(cfg: DictConfig) -> tuple[dict, Dag, list[str], set[str]]:
     container = validate(cfg)
     # the validators first: a bad group value (hand.kind) is named before the DAG it shapes
     run_validators(cfg, list(container["pipeline"].get("validators") or ()))
-    if container["pipeline"].get("bars"):  # the run report's table of bars
-        check_target(container["pipeline"]["bars"], "pipeline.bars")
+    for key in ("bars", "comparison"):  # the run report's bars, the hand comparison's figures
+        if container["pipeline"].get(key):
+            check_target(container["pipeline"][key], f"pipeline.{key}")
     dag = Dag.from_config(container["pipeline"]["stages"])
     selected = dag.select(container.get("stages") or (), container.get("until"))
     force = dag.check_force(container.get("force") or ())

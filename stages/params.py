@@ -18,7 +18,7 @@ WEIGHT = {"ge": 0.0}
 
 #: the term names each stage's cost takes a weight for, in the order the cost adds them. The
 #: costs check their weights against their registries of term classes (``TERM_NAMES`` in
-#: stages.floating.solve, stages.synthesis.solve and stages.whole_hand.solve), which need the
+#: stages.floating.solve, stages.design.solve and stages.whole_hand.solve), which need the
 #: numerical libraries; these plain names let a misspelt weight be refused before anything
 #: runs, and the tests hold the two equal.
 WEIGHT_NAMES: Dict[str, Tuple[str, ...]] = {

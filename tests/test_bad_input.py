@@ -132,7 +132,7 @@ CASES = [
      "key in the composed config (+hand.fingers.0.tip_surface=... adds a key its schema"),
     # the stage that provides the hand runs for its kind
     (["hand=dlr2", "hand.stage=synthesis"], "hand.stage: the stage that provides a reference "
-                                            "hand; allowed: motion, floating, reference_hand"),
+                                            "hand; allowed: motion, contacts, floating, reference_hand"),
     # misspelt options of every group
     (["hand=dlr"], "hand: allowed: designed, dlr2, human, karlsruhe; did you mean 'dlr2'?"),
     (["profile=cii"], "profile: allowed: ci, full; did you mean 'ci'?"),
@@ -162,6 +162,14 @@ CASES = [
      "stage.refine.parameters: settings the controller stage.simulate.controller="
      "object_impedance uses (every one given is under track.)"),
     (["dask.workers=0"], "dask.workers: must be >= 1"),
+    # automatic initial contacts
+    (["task.contacts=automatic"], "task.contacts: a list of points [x, y, z] on the object's "
+                                  "surface (object frame, m), or auto"),
+    (["task.contacts=auto"], "task.n_contacts: required with task.contacts: auto"),
+    (["task.contacts=auto", "task.n_contacts=1"], "task.n_contacts: must be >= 2"),
+    (["task.n_contacts=3"], "task.n_contacts: only with task.contacts: auto"),
+    (["stage.contacts.approach_deg=0"], "stage.contacts.approach_deg: must be > 0"),
+    (["profile.contacts.starts=0"], "profile.contacts.starts: must be >= 1"),
     # paths
     (["task.name=x/../../../../escaped"], "task.name"),
     (["task.name=" + "a" * 300], "task.name"),

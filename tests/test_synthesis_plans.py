@@ -36,7 +36,7 @@ def run(outputs: Path, task: str, *overrides: str):
 def test_designed_hand_is_valid(outputs, task):
     import pinocchio as pin
 
-    from stages.synthesis.solve import max_penetration, obstacles, plan_in_palm
+    from stages.design.solve import max_penetration, obstacles, plan_in_palm
     from stages.tasks.model import ObjectModel, base_pose
 
     cfg, result = run(outputs, task)

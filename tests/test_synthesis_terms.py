@@ -8,7 +8,7 @@ from stages.geometry import so3
 from stages.hands.kinematics import finger_fk, tip_point
 from stages.optim.cost import CostSum, check_jacobian
 from stages.optim.solver import levenberg_marquardt
-from stages.synthesis.problem import TERMS, FingerSpec, SynthesisModel, SynthesisState
+from stages.design.problem import TERMS, FingerSpec, SynthesisModel, SynthesisState
 
 
 def random_problem(seed: int, K: int = 5, joints=(2, 3)):
@@ -78,7 +78,7 @@ def test_recovers_a_finger_that_can_track_the_targets():
 
 def test_collision_term_jacobian_and_sign():
     from stages.hands import collision as col
-    from stages.synthesis.collision_term import Collision, Obstacle
+    from stages.design.collision_term import Collision, Obstacle
 
     model, x = random_problem(7, K=3)
     model.eps = 0.01
@@ -106,7 +106,7 @@ def test_collision_broad_phase_leaves_out_only_pairs_beyond_eps(monkeypatch):
     drop only pairs whose penalty is zero: with it switched off, every pair goes to coal,
     and the residuals and Jacobian are the same."""
     from stages.hands import collision as col
-    from stages.synthesis.collision_term import Collision, Obstacle
+    from stages.design.collision_term import Collision, Obstacle
 
     def term_value(model, x, broad: bool):
         K = model.K

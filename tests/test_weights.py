@@ -19,7 +19,7 @@ STAGE_CONF = REPO / "pipeline" / "conf" / "stage" / "default.yaml"
 
 def _registries() -> dict[str, tuple[str, ...]]:
     from stages.floating.solve import TERM_NAMES as floating
-    from stages.synthesis.solve import TERM_NAMES as synthesis
+    from stages.design.solve import TERM_NAMES as synthesis
     from stages.whole_hand.solve import TERM_NAMES as whole_hand
 
     return {"floating": floating, "synthesis": synthesis, "whole_hand": whole_hand}
@@ -68,7 +68,7 @@ def _whole_hand_cost(weights):
 
 
 def _synthesis_cost(weights):
-    from stages.synthesis.solve import make_cost
+    from stages.design.solve import make_cost
 
     return make_cost(weights, [])
 

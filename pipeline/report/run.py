@@ -14,7 +14,7 @@ from pipeline.report.render import write_page
 
 #: stage files the page links to (models, 3-D scenes, records), besides every PNG it shows
 LINKED = ("hand.urdf", "hand.xml", "scene.xml", "morphology.json", "metrics.json",
-          "meta.json", "traceback.txt", "runs.json", "refined.yaml")
+          "meta.json", "traceback.txt", "runs.json", "refined.yaml", "contacts.json")
 
 
 @dataclass

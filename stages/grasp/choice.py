@@ -360,9 +360,13 @@ def choose(grasp: Grasp, limits: Limits, count: int, samples: int, starts: int, 
             best = (eps, s, p, n)
         if len(kept) == judged:
             break
-    eps, s, p, n = best
+    _, s, p, n = best
     order = _around(grasp, *grasp.world(p, n))
-    return Choice(p[order], n[order], float(eps), float(max(s, 0.0)), search.evaluations,
+    p, n = p[order], n[order]
+    # judged again in the order kept: the exact epsilon's local solves start from the hull's
+    # facets, whose order follows the contacts', so the figure is the one the arrays give
+    eps = grasp.exact_epsilon(*grasp.world(p, n), tol=exact_tol) if s > 0 else 0.0
+    return Choice(p, n, float(eps), float(max(s, 0.0)), search.evaluations,
                   np.asarray(scores), x, allowed)
 
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from stages.geometry import so3
 from stages.hands.morphology import Hand
-from stages.synthesis.solve import PlanInPalm
+from stages.design.solve import PlanInPalm
 from stages.viz.hand_scene import write_scene as write_hand_scene
 
 

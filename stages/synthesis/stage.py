@@ -22,8 +22,8 @@ from stages.hands.kinematics import hand_fk
 from stages.nodes import stage_nodes
 from stages.synthesis.plots import keyframe_figure
 from stages.synthesis.scene import write_scene
-from stages.synthesis.solve import (contact_points, design_loop, keyframe_q, max_penetration,
-                                    obstacles, plan_in_palm, select_keyframes, to_hand)
+from stages.design.solve import (contact_points, design_loop, keyframe_q, max_penetration,
+                                 obstacles, plan_in_palm, select_keyframes, to_hand)
 from stages.tasks.model import ObjectModel, base_pose
 
 

@@ -51,6 +51,8 @@ stages:
 objective: ${hand.stage}.joints_total
 # the bars each stage's checks hold its figures to, shown in the run report
 bars: stages.checks.bars
+# what `python -m pipeline.compare` shows of each hand's run of a task
+comparison: stages.hands.comparison.figures
 validators:
   - stages.tasks.validate.check_task
   - stages.tasks.validate.check_inertia

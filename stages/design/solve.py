@@ -14,8 +14,8 @@ from stages.hands.kinematics import finger_fk, tip_point
 from stages.hands.morphology import Finger, Hand
 from stages.optim.cost import CostSum, check_weights
 from stages.optim.solver import levenberg_marquardt
-from stages.synthesis.collision_term import Collision, Obstacle
-from stages.synthesis.problem import TERMS, FingerSpec, SynthesisModel, SynthesisState
+from stages.design.collision_term import Collision, Obstacle
+from stages.design.problem import TERMS, FingerSpec, SynthesisModel, SynthesisState
 
 #: every term of the synthesis cost: the design terms and the collision term
 TERM_NAMES = (*TERMS, Collision.name)

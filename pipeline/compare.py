@@ -1,0 +1,182 @@
+"""One task with several hands, side by side.
+
+    python -m pipeline.compare task=egg_rotate hands=[designed,karlsruhe,dlr2,human] \\
+        [workers=2] [overrides ...]
+
+Runs the task once per hand (``hand=<name>``) as one sweep on the Dask launcher, then writes
+``compare.html`` in the sweep's folder (``<paths.outputs>/compare/<task>_<time>/``, beside
+the sweep report): a row per hand with the figures the DAG's ``comparison`` function gives
+(``pipeline/conf/pipeline/default.yaml``), the reason where a hand cannot do the task, each
+row linked to its run's report, and the figures' plots. ``compare.json`` holds the same
+table. Every hand's config is composed and checked before anything runs: bad input is one
+line and exit code 2, with nothing written.
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+from pipeline.errors import ConfigError
+
+DEFAULT_HANDS = ("designed", "karlsruhe", "dlr2", "human")
+
+
+def hand_names() -> list[str]:
+    from pipeline.app import group_options
+
+    return group_options("hand")
+
+
+def parse(argv: Sequence[str]) -> tuple[list[str], int, list[str]]:
+    """(hands, workers, the overrides every run shares)."""
+    hands, workers, rest = list(DEFAULT_HANDS), 2, []
+    for a in argv:
+        if a.startswith("hands="):
+            hands = [h.strip() for h in a[6:].strip().strip("[]").split(",") if h.strip()]
+        elif a.startswith("workers="):
+            try:
+                workers = int(a[8:])
+            except ValueError:
+                raise ConfigError("workers", "a whole number of Dask workers, at least 1",
+                                  a[8:]) from None
+            if workers < 1:
+                raise ConfigError("workers", "a whole number of Dask workers, at least 1",
+                                  workers)
+        elif a.startswith("-"):
+            raise ConfigError(a, "plain overrides only (key=value); the comparison is a "
+                              "sweep of its own")
+        elif a.split("=", 1)[0].lstrip("+~") in ("hand", "hydra/launcher"):
+            raise ConfigError(a.split("=", 1)[0], "set by the comparison (hands=[...] names "
+                              "the hands)")
+        else:
+            rest.append(a)
+    known = hand_names()
+    if not hands:
+        raise ConfigError("hands", "a list of hands, from: " + ", ".join(known), [])
+    for i, h in enumerate(hands):
+        if h not in known:
+            raise ConfigError(f"hands[{i}]", "allowed: " + ", ".join(known), h)
+        if h in hands[:i]:
+            raise ConfigError(f"hands[{i}]", "each hand once", h)
+    return hands, workers, rest
+
+
+def check(hands: list[str], overrides: list[str]) -> Any:
+    """Each hand's run composed and validated (nothing runs); the first one's config."""
+    from pipeline.app import compose_config, explain
+    from pipeline.runner import prepare
+
+    first = None
+    for h in hands:
+        args = [*overrides, f"hand={h}"]
+        try:
+            cfg = compose_config(args)
+            prepare(cfg)
+        except ConfigError:
+            raise
+        except Exception as exc:
+            raise ConfigError.from_line(explain(exc, args)) from exc
+        first = first if first is not None else cfg
+    return first
+
+
+def collect(sweep_dir: Path) -> dict[str, Path | None]:
+    """hand -> its run directory (None where the job left no run)."""
+    from pipeline.report.jobs import JOB_FILE
+
+    out: dict[str, Path | None] = {}
+    for job in sorted((p for p in sweep_dir.iterdir() if p.name.isdigit()),
+                      key=lambda p: int(p.name)):
+        try:
+            rec = json.loads((job / JOB_FILE).read_text())
+        except (OSError, ValueError):
+            continue
+        hand = next((o.split("=", 1)[1] for o in rec.get("overrides", [])
+                     if o.startswith("hand=")), None)
+        if hand is not None:
+            out[hand] = Path(rec["run_dir"]) if rec.get("run_dir") else None
+    return out
+
+
+def figures_function(cfg: Any):
+    from pipeline.dag import check_target
+
+    name = str(cfg.pipeline.get("comparison") or "")
+    check_target(name, "pipeline.comparison")
+    mod, _, attr = name.rpartition(".")
+    return importlib.import_module(mod), attr
+
+
+def write(sweep_dir: Path, task: str, hands: list[str], runs: dict[str, Path | None],
+          cfg: Any, shared: list[str]) -> Path:
+    """compare.html, compare.json and the plots, from the runs the sweep left."""
+    from pipeline import api
+    from pipeline.report.render import write_page
+
+    module, attr = figures_function(cfg)
+    rows, series = [], {}
+    for h in hands:
+        where = runs.get(h)
+        if where is None or not (where / "manifest.json").is_file():
+            rows.append({"hand": h, "figures": {}, "reason": "the run did not start "
+                         "(its Dask job failed)", "report": ""})
+            series[h] = None
+            continue
+        fig = getattr(module, attr)(api.load(where))
+        report = where / "report.html"
+        rows.append({"hand": h, "figures": fig["row"], "reason": fig["reason"],
+                     "report": str(report.relative_to(sweep_dir)) if report.is_file()
+                     and report.is_relative_to(sweep_dir) else str(report)})
+        series[h] = fig["epsilon"]
+    columns = list(next((r["figures"] for r in rows if r["figures"]), {}))
+    plots = []
+    if hasattr(module, "epsilon_figure"):
+        module.epsilon_figure(sweep_dir / "epsilon.png", series, f"{task}: epsilon along the "
+                              "motion")
+        plots.append("epsilon.png")
+    (sweep_dir / "compare.json").write_text(json.dumps(
+        {"task": task, "overrides": shared, "hands": rows}, indent=2, default=str) + "\n")
+    return write_page(sweep_dir / "compare.html", "compare.html.j2",
+                      title=f"{task}: hands compared", task=task, shared=shared, rows=rows,
+                      columns=columns, plots=plots, sweep_dir=str(sweep_dir))
+
+
+def main(argv: Sequence[str]) -> int:
+    try:
+        hands, workers, overrides = parse(argv)
+        cfg = check(hands, overrides)
+    except ConfigError as exc:
+        print(exc.line(), file=sys.stderr)
+        return 2
+    task = str(cfg.task.name)
+    stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
+    sweep_dir = Path(str(cfg.paths.outputs)).resolve() / "compare" / f"{task}_{stamp}"
+    cmd = [sys.executable, "-m", "pipeline", "-m", *overrides, f"hand={','.join(hands)}",
+           "hydra/launcher=dask", f"hydra.launcher.n_workers={workers}",
+           f"hydra.sweep.dir={sweep_dir}"]
+    print(f"{len(hands)} runs of {task} ({', '.join(hands)}) on {workers} Dask workers",
+          flush=True)
+    sweep_dir.mkdir(parents=True)
+    # the stage lines on the terminal; a hand that fails is a finding, so its traceback goes
+    # to the log rather than the terminal
+    with open(sweep_dir / "sweep.log", "w") as log:
+        code = subprocess.call(cmd, stderr=log)
+    runs = collect(sweep_dir)
+    if not runs:
+        print(f"the sweep ran no job (exit code {code}); see {sweep_dir / 'sweep.log'}",
+              file=sys.stderr)
+        return code or 1
+    page = write(sweep_dir, task, hands, runs, cfg, overrides)
+    for r in json.loads((sweep_dir / "compare.json").read_text())["hands"]:
+        print(f"  {r['hand']:<10} {r['reason'] or 'plan valid, simulation succeeds'}")
+    print(f"comparison page: {page}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
