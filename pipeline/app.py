@@ -317,6 +317,21 @@ def sweep_jobs(overrides: Sequence[str]) -> list[list[str]]:
     return [shared + list(job) for job in batch]
 
 
+def checked_config(args: Sequence[str]) -> DictConfig:
+    """The config of one run composed from ``args`` and validated as a run would be before
+    anything is computed; any error as the one-line ConfigError."""
+    from pipeline.runner import prepare
+
+    try:
+        cfg = compose_config(args)
+        prepare(cfg)
+    except ConfigError:
+        raise
+    except Exception as exc:
+        raise ConfigError.from_line(explain(exc, args)) from exc
+    return cfg
+
+
 def precheck(args: Sequence[str]) -> int:
     """Before Hydra's app runs (``-m``, ``--cfg``, ...): the command line and every file it
     selects are checked by :mod:`pipeline.guard`, and a multirun's every job is composed and
@@ -417,6 +432,11 @@ def entry(args: Sequence[str]) -> int:
     from pipeline import logs
 
     args = list(args)
+    if any(a.split("=", 1)[0].lstrip("+~") == "multitask" for a in args):
+        from pipeline.multitask import main as multitask
+
+        logs.console()
+        return multitask(args)
     if _plain_run(args):
         logs.console()  # Hydra's app configures logging itself (hydra/job_logging)
         return run_plain(args)

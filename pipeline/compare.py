@@ -68,21 +68,10 @@ def parse(argv: Sequence[str]) -> tuple[list[str], int, list[str]]:
 
 def check(hands: list[str], overrides: list[str]) -> Any:
     """Each hand's run composed and validated (nothing runs); the first one's config."""
-    from pipeline.app import compose_config, explain
-    from pipeline.runner import prepare
+    from pipeline.app import checked_config
 
-    first = None
-    for h in hands:
-        args = [*overrides, f"hand={h}"]
-        try:
-            cfg = compose_config(args)
-            prepare(cfg)
-        except ConfigError:
-            raise
-        except Exception as exc:
-            raise ConfigError.from_line(explain(exc, args)) from exc
-        first = first if first is not None else cfg
-    return first
+    cfgs = [checked_config([*overrides, f"hand={h}"]) for h in hands]
+    return cfgs[0]
 
 
 def collect(sweep_dir: Path) -> dict[str, Path | None]:
@@ -103,22 +92,16 @@ def collect(sweep_dir: Path) -> dict[str, Path | None]:
     return out
 
 
-def figures_function(cfg: Any):
-    from pipeline.dag import check_target
-
-    name = str(cfg.pipeline.get("comparison") or "")
-    check_target(name, "pipeline.comparison")
-    mod, _, attr = name.rpartition(".")
-    return importlib.import_module(mod), attr
-
-
 def write(sweep_dir: Path, task: str, hands: list[str], runs: dict[str, Path | None],
           cfg: Any, shared: list[str]) -> Path:
     """compare.html, compare.json and the plots, from the runs the sweep left."""
     from pipeline import api
     from pipeline.report.render import write_page
 
-    module, attr = figures_function(cfg)
+    from pipeline.dag import load_target
+
+    figures = load_target(str(cfg.pipeline.get("comparison") or ""), "pipeline.comparison")
+    module = importlib.import_module(figures.__module__)
     rows, series = [], {}
     for h in hands:
         where = runs.get(h)
@@ -127,7 +110,7 @@ def write(sweep_dir: Path, task: str, hands: list[str], runs: dict[str, Path | N
                          "(its Dask job failed)", "report": ""})
             series[h] = None
             continue
-        fig = getattr(module, attr)(api.load(where))
+        fig = figures(api.load(where))
         report = where / "report.html"
         rows.append({"hand": h, "figures": fig["row"], "reason": fig["reason"],
                      "report": str(report.relative_to(sweep_dir)) if report.is_file()

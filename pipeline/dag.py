@@ -60,6 +60,14 @@ def check_target(target: str, key: str) -> None:
                           + ", ".join(allowed_packages()) + ")", target)
 
 
+def load_target(target: str, key: str) -> Callable:
+    """The callable a config names at ``key`` (a dotted path inside the allowed packages),
+    checked before it is imported."""
+    check_target(target, key)
+    mod, _, attr = str(target).rpartition(".")
+    return getattr(importlib.import_module(mod), attr)
+
+
 class Dag:
     def __init__(self, stages: Mapping[str, Stage]) -> None:
         self.stages = dict(stages)

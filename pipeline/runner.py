@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import errno
-import importlib
 import json
 import logging
 import os
@@ -21,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from pipeline import digest, objective, schema
 from pipeline.artifacts import read_json, save_arrays, write_json
 from pipeline.cache import Cache, Entry
-from pipeline.dag import Dag, Stage, check_target
+from pipeline.dag import Dag, Stage, check_target, load_target
 from pipeline.errors import ConfigError, OutputError, StageFailed
 from pipeline.report.run import write_run_report
 from pipeline.validate import validate
@@ -136,9 +135,7 @@ def _print_line(rec: StageRecord, stage: Stage) -> None:
 
 def run_validators(cfg: DictConfig, names: list[str]) -> None:
     for i, name in enumerate(names):
-        check_target(name, f"pipeline.validators[{i}]")
-        mod, _, attr = name.rpartition(".")
-        getattr(importlib.import_module(mod), attr)(cfg)
+        load_target(name, f"pipeline.validators[{i}]")(cfg)
 
 
 def prepare(cfg: DictConfig) -> tuple[dict, Dag, list[str], set[str]]:
@@ -146,7 +143,8 @@ def prepare(cfg: DictConfig) -> tuple[dict, Dag, list[str], set[str]]:
     container = validate(cfg)
     # the validators first: a bad group value (hand.kind) is named before the DAG it shapes
     run_validators(cfg, list(container["pipeline"].get("validators") or ()))
-    for key in ("bars", "comparison"):  # the run report's bars, the hand comparison's figures
+    # the run report's bars, the hand comparison's figures, the multi-task design
+    for key in ("bars", "comparison", "shared_design"):
         if container["pipeline"].get(key):
             check_target(container["pipeline"][key], f"pipeline.{key}")
     dag = Dag.from_config(container["pipeline"]["stages"])

@@ -197,6 +197,9 @@ class PipelineConfig:
     #: callable ``figures(run) -> {row, epsilon, reason}``: what ``python -m pipeline.compare``
     #: shows of each hand's run (None: the comparison is not available)
     comparison: Optional[str] = None
+    #: callable ``build(inputs, synthesis, budget, seed, out, log) -> figures``: the one hand
+    #: ``python -m pipeline multitask=[...]`` designs for several tasks
+    shared_design: Optional[str] = None
 
 
 @dataclass

@@ -4,13 +4,12 @@ The table of bars comes from the DAG config's ``pipeline.bars`` (a callable insi
 allowed packages, as a stage's ``_target_``), so the engine knows no stage's bars itself."""
 from __future__ import annotations
 
-import importlib
 import math
 import operator
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from pipeline.dag import check_target
+from pipeline.dag import load_target
 
 OPS: dict[str, Callable[[float, float], bool]] = {
     "<=": operator.le, ">=": operator.ge, "==": operator.eq, "<": operator.lt,
@@ -48,9 +47,7 @@ def load_bars(config: dict) -> dict[str, list[dict]]:
     name = (config.get("pipeline") or {}).get("bars")
     if not name:
         return {}
-    check_target(name, "pipeline.bars")
-    mod, _, attr = str(name).rpartition(".")
-    return dict(getattr(importlib.import_module(mod), attr)(config) or {})
+    return dict(load_target(name, "pipeline.bars")(config) or {})
 
 
 def judge(rows: list[dict], metrics: dict[str, Any]) -> list[Check]:

@@ -232,10 +232,11 @@ def evaluate_design(model: SynthesisModel, x: np.ndarray) -> tuple[list[float], 
 def solve_design(P: PlanInPalm, shape: Any, table: Any, dofs: Sequence[int],
                  params: Mapping[str, Any], palm_radius: float, force_scale: float, seed: int,
                  iterations: int, variant: int = 0,
-                 start: tuple[list[FingerSpec], list[dict[str, np.ndarray]]] | None = None
-                 ) -> Attempt:
+                 start: tuple[list[FingerSpec], list[dict[str, np.ndarray]]] | None = None,
+                 obst: list[Obstacle] | None = None) -> Attempt:
     """One continuous solve from an initial morphology (``variant`` of initial_fingers, or a
-    given ``start``, variant -1)."""
+    given ``start``, variant -1); ``obst`` replaces the plan's object, palm and table (a
+    design over several tasks has an object per task)."""
     rng = np.random.default_rng(seed)
     specs, blocks = start if start is not None else initial_fingers(P, dofs, params,
                                                                     palm_radius, rng, variant)
@@ -243,7 +244,7 @@ def solve_design(P: PlanInPalm, shape: Any, table: Any, dofs: Sequence[int],
                            palm_radius=palm_radius, eps=float(params["eps"]), forces=P.forces,
                            force_scale=force_scale, lam=float(params["lam"]),
                            v_max=float(params["v_max"]))
-    obst = obstacles(P, shape, table)
+    obst = obst if obst is not None else obstacles(P, shape, table)
     cost = make_cost(params["weights"], obst)
     x0 = model.join(blocks)
     lo = np.full(model.n, -np.inf)
@@ -286,11 +287,11 @@ def grown(best: Attempt, grow: Sequence[int], rng: np.random.Generator
 
 def design_loop(P: PlanInPalm, shape: Any, table: Any, params: Mapping[str, Any],
                 palm_radius: float, force_scale: float, seed: int, iteration_scale: float,
-                mapper: Callable | None = None, log: Callable[[str], None] | None = None
-                ) -> tuple[Attempt, list[Attempt]]:
+                mapper: Callable | None = None, log: Callable[[str], None] | None = None,
+                obst: list[Obstacle] | None = None) -> tuple[Attempt, list[Attempt]]:
     """000's design loop: start every finger with few joints, optimise (seeded multi-start),
     add a joint to each finger whose tracking or controllability stays above its threshold,
-    up to the cap; the best design of the last round wins."""
+    up to the cap; the best design of the last round wins. ``obst`` as for solve_design."""
     N = P.targets.shape[1]
     dofs = [int(params["start_joints"])] * N
     cap = int(params["max_joints"])
@@ -302,12 +303,12 @@ def design_loop(P: PlanInPalm, shape: Any, table: Any, params: Mapping[str, Any]
     short: list[int] = []
     for rnd in range(cap - dofs[0] + 1):
         seeds = [seed * 1000 + rnd * 100 + s for s in range(starts)]
-        args = [(P, shape, table, tuple(dofs), params, palm_radius, force_scale, sd, its, s % 3)
-                for s, sd in enumerate(seeds)]
+        args = [(P, shape, table, tuple(dofs), params, palm_radius, force_scale, sd, its, s % 3,
+                 None, obst) for s, sd in enumerate(seeds)]
         if best is not None:  # the last round's best, grown, competes with the fresh starts
             args.append((P, shape, table, tuple(dofs), params, palm_radius, force_scale,
                          seeds[-1] + 1, its, -1,
-                         grown(best, grow, np.random.default_rng(seeds[-1] + 1))))
+                         grown(best, grow, np.random.default_rng(seeds[-1] + 1)), obst))
         results = (mapper or (lambda fn, xs: [fn(*a) for a in xs]))(solve_design, args)
         for a in results:
             a.round = rnd
@@ -327,7 +328,8 @@ def design_loop(P: PlanInPalm, shape: Any, table: Any, params: Mapping[str, Any]
     polish = int(round(float(params.get("polish_iterations", 0)) * iteration_scale))
     if polish > 0 and short:  # still short at the cap: continue the best solve
         more = solve_design(P, shape, table, best.dofs, params, palm_radius, force_scale,
-                            best.seed, polish, -1, grown(best, [], np.random.default_rng(0)))
+                            best.seed, polish, -1, grown(best, [], np.random.default_rng(0)),
+                            obst)
         more.round = best.round + 1
         attempts.append(more)
         if log:

@@ -64,10 +64,13 @@ class DigitConfig:
 @dataclass
 class HandConfig:
     name: str = spec(pattern=r"[A-Za-z0-9_.-]{1,64}")
-    kind: str = spec(choices=("designed", "reference"))
+    kind: str = spec(choices=("designed", "reference", "shared"))
     #: the DAG stage that provides this hand
     stage: str = spec(pattern=r"[A-Za-z0-9_]{1,64}")
     notes: str = ""
+    #: a shared hand's design (kind: shared): the folder ``python -m pipeline multitask=...``
+    #: wrote it to, with design.json
+    design: Optional[str] = None
     density: Optional[float] = spec(None, gt=0.0)
     palm_radius: Optional[float] = spec(None, gt=0.0)
     fingers: Optional[List[FingerConfig]] = None
@@ -93,6 +96,7 @@ FINGER_DEFAULTS = ("link_radius", "tip_radius", "tau_max", "v_max", "a_max", "ti
 #: the keys each kind of hand uses; any other key would change the cache key and nothing else
 KEYS = {
     "designed": COMMON,
+    "shared": COMMON + ("design",),
     "fingers": COMMON + ("density", "palm_radius", "fingers") + FINGER_DEFAULTS,
     "dh": COMMON + ("builder", "hand_length", "hand_breadth", "density", "palm_radius", "dh",
                     "digits") + FINGER_DEFAULTS,

@@ -23,8 +23,8 @@ TURN = 2.0 * math.pi
 
 
 def _layout(hand: Dict[str, Any]) -> str:
-    if hand.get("kind", "designed") == "designed":
-        return "designed"
+    if hand.get("kind", "designed") in ("designed", "shared"):
+        return str(hand.get("kind", "designed"))
     return "dh" if hand.get("builder") == "dh" else "fingers"
 
 
@@ -39,6 +39,9 @@ def _check_keys(hand: Dict[str, Any]) -> None:
         if layout == "designed":
             raise ConfigError(f"hand.{name}", "not used by a designed hand (kind: designed); "
                               f"it comes from {DESIGNED_FROM.get(name, 'the synthesis')}")
+        if layout == "shared":
+            raise ConfigError(f"hand.{name}", "not used by a shared hand (kind: shared); it "
+                              "comes from its design (hand.design)")
         if layout == "dh":
             raise ConfigError(f"hand.{name}", "not used by a D-H hand (builder: dh), which "
                               "builds its fingers from hand.digits and hand.dh")
@@ -116,11 +119,18 @@ def _check_finger(i: int, f: Dict[str, Any]) -> None:
 def check_hand(cfg: DictConfig) -> None:
     hand = OmegaConf.to_container(cfg.hand, resolve=True) if cfg.get("hand") else {}
     kind = hand.get("kind", "designed")
-    if kind not in ("designed", "reference"):
-        raise ConfigError("hand.kind", "allowed: designed, reference", kind)
+    if kind not in ("designed", "reference", "shared"):
+        raise ConfigError("hand.kind", "allowed: designed, reference, shared", kind)
     check_node(HandConfig, hand, "hand")
     _check_keys(hand)
     _check_provider(cfg, hand)
+    if kind == "shared":
+        from pathlib import Path
+
+        if not hand.get("design") or not (Path(str(hand["design"])) / "design.json").is_file():
+            raise ConfigError("hand.design", "the folder of a shared hand's design (with "
+                              "design.json, as python -m pipeline multitask=... writes it)",
+                              hand.get("design"))
     if kind != "reference":
         return
     if hand.get("builder") == "dh":

@@ -30,6 +30,12 @@ stages:
     needs: [floating]
     reads: [task, object, hand, seed]
     summary: [fingers, joints_total, reach_miss_max]
+  shared_hand:
+    _target_: stages.shared_hand.run
+    enabled: ${eq:${hand.kind},shared}
+    needs: [floating]
+    reads: [task, hand]
+    summary: [fingers, joints_total, tasks]
   whole_hand:
     _target_: stages.whole_hand.run
     needs: [motion, contacts, floating, "${hand.stage}"]
@@ -53,6 +59,8 @@ objective: ${hand.stage}.joints_total
 bars: stages.checks.bars
 # what `python -m pipeline.compare` shows of each hand's run of a task
 comparison: stages.hands.comparison.figures
+# the one hand `python -m pipeline multitask=[...]` designs for several tasks
+shared_design: stages.design.shared.build
 validators:
   - stages.tasks.validate.check_task
   - stages.tasks.validate.check_inertia
