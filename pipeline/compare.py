@@ -124,9 +124,10 @@ def write(sweep_dir: Path, task: str, hands: list[str], runs: dict[str, Path | N
         plots.append("epsilon.png")
     (sweep_dir / "compare.json").write_text(json.dumps(
         {"task": task, "overrides": shared, "hands": rows}, indent=2, default=str) + "\n")
+    labels = {c: getattr(module, "LABELS", {}).get(c, c) for c in columns}
     return write_page(sweep_dir / "compare.html", "compare.html.j2",
                       title=f"{task}: hands compared", task=task, shared=shared, rows=rows,
-                      columns=columns, plots=plots, sweep_dir=str(sweep_dir))
+                      columns=columns, labels=labels, plots=plots, sweep_dir=str(sweep_dir))
 
 
 def main(argv: Sequence[str]) -> int:

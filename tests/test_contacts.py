@@ -191,7 +191,7 @@ def test_automatic_contacts_give_a_valid_whole_hand_plan(auto_runs, task):
     assert c.ok and wh.ok, (c.reason, wh.reason)
     assert c.metrics["source"] == "auto" and c.metrics["n_contacts"] == AUTO_TASKS[task]
     # measured apart from the stage: the contacts lie on the surface, keep the limits, and
-    # their epsilon is the exact cone's and at least the hand-written grasp's
+    # their epsilon is the exact cone's, recomputed here
     from omegaconf import OmegaConf
 
     cfg = OmegaConf.load(run_dir / "config.yaml")

@@ -16,6 +16,14 @@ from stages.hands.morphology import Hand
 
 #: the stages that provide a hand, in the order a run has them
 PROVIDERS = ("synthesis", "reference_hand")
+#: how the comparison page names each figure of a row
+LABELS = {"fingers": "fingers", "joints_total": "joints", "joints_per_finger": "joints per finger",
+          "link_length_total": "total link length (m)", "mass": "mass (kg, URDF)",
+          "peak_torque_ratio": "peak joint torque / limit",
+          "epsilon_min": "epsilon along the motion, least", "epsilon_mean": "epsilon, mean",
+          "frames_without_force_closure": "frames without force closure",
+          "slip_total": "slip, total (m)", "whole_hand_valid": "whole-hand plan valid",
+          "simulated_success": "simulation succeeds"}
 
 
 def hand_mass(urdf: Path) -> float:
