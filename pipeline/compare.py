@@ -21,6 +21,8 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
+from omegaconf import OmegaConf
+
 from pipeline.errors import ConfigError
 
 DEFAULT_HANDS = ("designed", "karlsruhe", "dlr2", "human")
@@ -50,7 +52,7 @@ def parse(argv: Sequence[str]) -> tuple[list[str], int, list[str]]:
         elif a.startswith("-"):
             raise ConfigError(a, "plain overrides only (key=value); the comparison is a "
                               "sweep of its own")
-        elif a.split("=", 1)[0].lstrip("+~") in ("hand", "hydra/launcher"):
+        elif a.split("=", 1)[0].lstrip("+~").split(".")[0] in ("hand", "hydra/launcher"):
             raise ConfigError(a.split("=", 1)[0], "set by the comparison (hands=[...] names "
                               "the hands)")
         else:
@@ -66,12 +68,27 @@ def parse(argv: Sequence[str]) -> tuple[list[str], int, list[str]]:
     return hands, workers, rest
 
 
-def check(hands: list[str], overrides: list[str]) -> Any:
-    """Each hand's run composed and validated (nothing runs); the first one's config."""
+def check(hands: list[str], overrides: list[str]) -> tuple[Any, dict[str, str]]:
+    """Each hand's run composed and validated (nothing runs): the first runnable hand's
+    config, and the hands that cannot take the task with why (their config is refused for
+    the hand, such as too few fingers for its contacts: a finding for the page, not bad
+    input). Any other error is the command's."""
     from pipeline.app import checked_config
 
-    cfgs = [checked_config([*overrides, f"hand={h}"]) for h in hands]
-    return cfgs[0]
+    first, refused = None, {}
+    for h in hands:
+        try:
+            cfg = checked_config([*overrides, f"hand={h}"])
+        except ConfigError as exc:
+            if not (exc.key == "hand" or exc.key.startswith("hand.")):
+                raise
+            refused[h] = exc.line().removeprefix("config error: ")
+            continue
+        first = first if first is not None else cfg
+    if first is None:
+        raise ConfigError("hands", "none of them can take the task: "
+                          + "; ".join(f"{h}: {r}" for h, r in refused.items()))
+    return first, refused
 
 
 def collect(sweep_dir: Path) -> dict[str, Path | None]:
@@ -93,7 +110,7 @@ def collect(sweep_dir: Path) -> dict[str, Path | None]:
 
 
 def write(sweep_dir: Path, task: str, hands: list[str], runs: dict[str, Path | None],
-          cfg: Any, shared: list[str]) -> Path:
+          cfg: Any, shared: list[str], refused: dict[str, str] | None = None) -> Path:
     """compare.html, compare.json and the plots, from the runs the sweep left."""
     from pipeline import api
     from pipeline.report.render import write_page
@@ -105,6 +122,16 @@ def write(sweep_dir: Path, task: str, hands: list[str], runs: dict[str, Path | N
     rows, series = [], {}
     for h in hands:
         where = runs.get(h)
+        if h in (refused or {}):
+            from pipeline.app import compose_config
+
+            hand_cfg = OmegaConf.to_container(compose_config([*shared, f"hand={h}"]).hand,
+                                              resolve=True)
+            rows.append({"hand": h, "figures": module.unrun(hand_cfg) if hasattr(
+                module, "unrun") else {}, "report": "",
+                "reason": f"the hand cannot take the task ({refused[h]})"})
+            series[h] = None
+            continue
         if where is None or not (where / "manifest.json").is_file():
             rows.append({"hand": h, "figures": {}, "reason": "the run did not start "
                          "(its Dask job failed)", "report": ""})
@@ -133,17 +160,20 @@ def write(sweep_dir: Path, task: str, hands: list[str], runs: dict[str, Path | N
 def main(argv: Sequence[str]) -> int:
     try:
         hands, workers, overrides = parse(argv)
-        cfg = check(hands, overrides)
+        cfg, refused = check(hands, overrides)
     except ConfigError as exc:
         print(exc.line(), file=sys.stderr)
         return 2
     task = str(cfg.task.name)
     stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
     sweep_dir = Path(str(cfg.paths.outputs)).resolve() / "compare" / f"{task}_{stamp}"
-    cmd = [sys.executable, "-m", "pipeline", "-m", *overrides, f"hand={','.join(hands)}",
+    runnable = [h for h in hands if h not in refused]
+    cmd = [sys.executable, "-m", "pipeline", "-m", *overrides, f"hand={','.join(runnable)}",
            "hydra/launcher=dask", f"hydra.launcher.n_workers={workers}",
            f"hydra.sweep.dir={sweep_dir}"]
-    print(f"{len(hands)} runs of {task} ({', '.join(hands)}) on {workers} Dask workers",
+    for h, why in refused.items():
+        print(f"{h}: not run, the hand cannot take the task ({why})", flush=True)
+    print(f"{len(runnable)} runs of {task} ({', '.join(runnable)}) on {workers} Dask workers",
           flush=True)
     sweep_dir.mkdir(parents=True)
     # the stage lines on the terminal; a hand that fails is a finding, so its traceback goes
@@ -155,7 +185,7 @@ def main(argv: Sequence[str]) -> int:
         print(f"the sweep ran no job (exit code {code}); see {sweep_dir / 'sweep.log'}",
               file=sys.stderr)
         return code or 1
-    page = write(sweep_dir, task, hands, runs, cfg, overrides)
+    page = write(sweep_dir, task, hands, runs, cfg, overrides, refused)
     for r in json.loads((sweep_dir / "compare.json").read_text())["hands"]:
         print(f"  {r['hand']:<10} {r['reason'] or 'plan valid, simulation succeeds'}")
     print(f"comparison page: {page}", flush=True)

@@ -50,8 +50,9 @@ def test_the_page_lists_every_hand_with_its_figures_or_its_reason(egg_page):
                 assert f[k] is not None, (hand, k)
         if not (f.get("whole_hand_valid") and f.get("simulated_success")):
             assert r["reason"], hand
-            assert r["reason"].split(":")[0] in ("reference_hand", "whole_hand", "simulate",
-                                                 "grasp_quality", "floating", "contacts"), r
+            assert (r["reason"].split(":")[0] in ("reference_hand", "whole_hand", "simulate",
+                                                  "grasp_quality", "floating", "contacts")
+                    or r["reason"].startswith("the hand cannot take the task")), r
             assert str(escape(r["reason"])) in html
         # the hand's size is known whether or not it could do the task
         assert f["joints_total"] >= len(f["joints_per_finger"]) > 0, hand
@@ -69,6 +70,7 @@ def test_the_page_lists_every_hand_with_its_figures_or_its_reason(egg_page):
     (["hands=[designed,designed]"], "hands[1]"),
     (["hands=[]"], "hands"),
     (["hand=dlr2"], "hand"),
+    (["hand.tip_radius=0.01"], "hand"),
     (["workers=0"], "workers"),
     (["task=nope"], "task"),
 ])

@@ -16,6 +16,10 @@ from stages.hands.morphology import Hand
 
 #: the stages that provide a hand, in the order a run has them
 PROVIDERS = ("synthesis", "reference_hand")
+#: a row's figures, in the page's order
+ROW = ("fingers", "joints_total", "joints_per_finger", "link_length_total", "mass",
+       "peak_torque_ratio", "epsilon_min", "epsilon_mean", "frames_without_force_closure",
+       "slip_total", "whole_hand_valid", "simulated_success")
 #: how the comparison page names each figure of a row
 LABELS = {"fingers": "fingers", "joints_total": "joints", "joints_per_finger": "joints per finger",
           "link_length_total": "total link length (m)", "mass": "mass (kg, URDF)",
@@ -44,26 +48,38 @@ def _urdf(folders: list[Path], hand: Hand) -> Path:
     return write(hand, Path(tempfile.mkdtemp(prefix="compare-hand-")))["urdf"]
 
 
+def size(hand: Hand, folders: list[Path]) -> dict[str, Any]:
+    """The hand's fingers, joints per finger, total link length and URDF mass."""
+    return {"fingers": len(hand.fingers), "joints_total": int(hand.nq),
+            "joints_per_finger": [int(f.dof) for f in hand.fingers],
+            "link_length_total": float(sum(f.lengths.sum() for f in hand.fingers)),
+            "mass": hand_mass(_urdf(folders, hand))}
+
+
+def unrun(hand_cfg: dict[str, Any]) -> dict[str, Any]:
+    """The row of a reference hand that never ran (its config refused for the task): its
+    size from its config, the rest unknown."""
+    from stages.hands.reference import load
+
+    row = {k: None for k in ROW}
+    if hand_cfg.get("kind") == "reference":
+        row.update(size(load(hand_cfg), []))
+    return row
+
+
 def figures(run: Any) -> dict[str, Any]:
     """The comparison's row for a run (``pipeline.api.Run``) and its epsilon series: keys
     ``row`` (flat figures, None where the run has none), ``epsilon`` ({t, epsilon}, or None)
     and ``reason`` (why the hand falls short, "" where it does not)."""
     st = run.stages
     provider = next((st[n] for n in PROVIDERS if n in st), None)
-    row: dict[str, Any] = {k: None for k in (
-        "fingers", "joints_total", "joints_per_finger", "link_length_total", "mass",
-        "peak_torque_ratio", "epsilon_min", "epsilon_mean", "frames_without_force_closure",
-        "slip_total", "whole_hand_valid", "simulated_success")}
+    row: dict[str, Any] = {k: None for k in ROW}
     folders = [s.path for s in (st.get("whole_hand"), provider)
                if s is not None and s.path is not None]
     morph = next((f / "morphology.json" for f in folders if (f / "morphology.json").is_file()),
                  None)
     if morph is not None:
-        hand = Hand.from_dict(json.loads(morph.read_text()))
-        row.update(fingers=len(hand.fingers), joints_total=int(hand.nq),
-                   joints_per_finger=[int(f.dof) for f in hand.fingers],
-                   link_length_total=float(sum(f.lengths.sum() for f in hand.fingers)),
-                   mass=hand_mass(_urdf(folders, hand)))
+        row.update(size(Hand.from_dict(json.loads(morph.read_text())), folders))
     wh = st.get("whole_hand")
     if wh is not None and wh.metrics:
         row["whole_hand_valid"] = bool(wh.ok and wh.metrics.get("valid", True))
