@@ -91,7 +91,7 @@ def test_the_installed_package_runs_outside_the_checkout(installed: Path, tmp_pa
     (run,) = (outputs / "runs").iterdir()
     manifest = json.loads((run / "manifest.json").read_text())
     assert manifest["ok"] and manifest["complete"]
-    assert set(manifest["stages"]) == {"motion", "floating"}
+    assert set(manifest["stages"]) == {"motion", "contacts", "floating"}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["outputs"]  # nothing else written
 
     # a bad value is refused as in a checkout: the allowed options come from the wheel's conf

@@ -209,7 +209,7 @@ def test_unreachable_reference_hand_says_so(catalogue_outputs):
 
 def test_a_second_run_finds_every_stage_cached(catalogue_outputs):
     _, first = run(catalogue_outputs, VALID_TASK, "designed")
-    assert list(first.records) == ["motion", "floating", "synthesis", "whole_hand",
+    assert list(first.records) == ["motion", "contacts", "floating", "synthesis", "whole_hand",
                                    "grasp_quality", "simulate"]
     _, second = run(catalogue_outputs, VALID_TASK, "designed")
     assert all(r.state == "cached" for r in second.records.values())
