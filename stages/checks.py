@@ -68,5 +68,11 @@ def bars(config: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
                      ("below_plan_max", "<=", DROP_DEPTH))
     grasp_quality = _rows("force_closure", ("frames_without_force_closure", "==", 0),
                           ("frames_without_admissible_forces", "==", 0))
-    return {"floating": floating, "synthesis": synthesis, "whole_hand": whole_hand,
-            "simulate": simulate, "grasp_quality": grasp_quality}
+    lim = ((config.get("stage") or {}).get("contacts") or {})
+    tip = lim.get("tip_radius")
+    contacts = _rows("within_limits", ("approach_angle_max_deg", "<=", lim.get("approach_deg")),
+                     ("separation_min", ">=", 2.0 * tip if tip is not None else None),
+                     ("table_clearance_min", ">=", lim.get("table_clearance")),
+                     ("contacts_allowed", "==", "n_contacts"))
+    return {"contacts": contacts, "floating": floating, "synthesis": synthesis,
+            "whole_hand": whole_hand, "simulate": simulate, "grasp_quality": grasp_quality}

@@ -76,9 +76,12 @@ def run(ctx: Any) -> dict[str, Any]:
                     grasp.towards_palm,
                     f"{task['name']}: {metrics['source']} contacts, epsilon {eps:.4f}")
     metrics.update(limits.report(grasp, points, normals))
+    allowed_n = int(limits.allowed(grasp, points, normals).sum())
+    # chosen contacts always are; given ones are measured against the same limits
+    within = allowed_n == len(points) and metrics["separation_min"] > 2.0 * limits.tip_radius
     metrics.update(n_contacts=len(points), epsilon=float(eps), epsilon_pyramid=float(eps_pyr),
-                   force_closure=bool(eps > 0.0),
-                   contacts_allowed=int(limits.allowed(grasp, points, normals).sum()),
+                   force_closure=bool(eps > 0.0), within_limits=bool(within),
+                   contacts_allowed=allowed_n,
                    samples=len(samples), samples_allowed=int(allowed.sum()),
                    seconds=time.perf_counter() - t0, status="ok", converged=True)
     return metrics

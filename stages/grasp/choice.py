@@ -202,7 +202,10 @@ class Limits:
         largest approach angle at the start and along the path, the least separation and
         table clearance."""
         pw, nw, u = grasp.along(p, n)
-        ang = np.degrees(np.arccos(np.clip(np.einsum("kna,ka->kn", nw, u), -1.0, 1.0)))
+        # rounded below what the limit's own tolerance tells apart (a face normal at exactly
+        # 90 degrees reads 90.00000000000001)
+        ang = np.round(np.degrees(np.arccos(np.clip(np.einsum("kna,ka->kn", nw, u), -1.0,
+                                                    1.0))), 9)
         d = np.linalg.norm(p[:, None] - p[None], axis=2) + np.diag(np.full(len(p), np.inf))
         out = {"approach_angle_start_max_deg": float(ang[0].max()),
                "approach_angle_max_deg": float(ang.max()),
