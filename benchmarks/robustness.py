@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from _args import tasks_profile_overrides  # noqa: E402
 
-DEFAULT_TASKS = ["vertical_rotate", "egg_rotate", "vertical_flip"]
+DEFAULT_TASKS = ["egg_rotate", "horizontal", "draw_triangle"]
 #: the refinement's budget with ci plans (profile/full.yaml's)
 FULL_BUDGET = ["profile.refine.samples=12", "profile.refine.popsize=6",
                "profile.refine.generations=3"]
