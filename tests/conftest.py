@@ -24,6 +24,15 @@ def env_with(**extra: str) -> dict[str, str]:
     return env
 
 
+def assert_bad_input(res: subprocess.CompletedProcess, key: str, outputs: Path) -> None:
+    """Bad input's contract: exit code 2, one line on stderr naming ``key``, nothing in
+    ``outputs``."""
+    assert res.returncode == 2, res.stdout + res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"config error: {key}"), res.stderr
+    assert not outputs.exists()
+
+
 def pipeline_args(outputs: Path, *args: str, fixture: bool = True,
                   flags: tuple[str, ...] = ()) -> list[str]:
     """The CLI call; Hydra's flags (``-m``, ``--cfg job``) must precede the overrides."""

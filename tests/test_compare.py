@@ -10,7 +10,7 @@ import sys
 import pytest
 from markupsafe import escape
 
-from tests.conftest import REPO, env_with
+from tests.conftest import REPO, assert_bad_input, env_with
 
 HANDS = ["designed", "karlsruhe", "dlr2", "human"]
 
@@ -76,7 +76,4 @@ def test_the_page_lists_every_hand_with_its_figures_or_its_reason(egg_page):
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, key):
     res = compare(*args, f"paths.outputs={tmp_path / 'out'}", timeout=120)
-    assert res.returncode == 2, res.stdout + res.stderr
-    lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f"config error: {key}"), res.stderr
-    assert not (tmp_path / "out").exists()
+    assert_bad_input(res, key, tmp_path / "out")

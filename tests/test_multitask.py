@@ -5,12 +5,11 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from tests.conftest import REPO, env_with
+from tests.conftest import REPO, assert_bad_input, env_with
 
 SET = ["vertical_flip", "translate", "sphere_rotate"]
 
@@ -84,7 +83,4 @@ def test_one_hand_for_three_tasks(shared):
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, key):
     res = multitask(*args, f"paths.outputs={tmp_path / 'out'}", timeout=120)
-    assert res.returncode == 2, res.stdout + res.stderr
-    lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f"config error: {key}"), res.stderr
-    assert not (tmp_path / "out").exists()
+    assert_bad_input(res, key, tmp_path / "out")
