@@ -166,6 +166,7 @@ def row(task: str, single: Any, shared: Any) -> dict[str, Any]:
 
 def main(argv: Sequence[str]) -> int:
     from pipeline import api
+    from pipeline.cache import Entry
 
     try:
         name, tasks, overrides = parse(argv)
@@ -183,8 +184,6 @@ def main(argv: Sequence[str]) -> int:
             print(f"{t}: no floating plan ({f.reason if f else 'not run'}); no shared hand",
                   file=sys.stderr)
             return 1
-        from pipeline.cache import Entry
-
         floating[t] = Entry("floating", f.path.name, f.path)
     try:
         where, hand_name = shared_design(cfgs, floating)
