@@ -79,7 +79,8 @@ def test_run_and_sweep_reports_in_chromium(tmp_path, browser, catalogue_outputs)
         assert "[pipeline.runner][INFO] motion " in log
         assert f"run directory: {job['run_dir']}" in log
         _clean(browser, sweep / str(i) / "run" / "report.html", tmp_path / f"job{i}.png")
-    assert {p.name for p in (sweep / "plots").iterdir()} == {"motion.png", "floating.png"}
+    assert {p.name for p in (sweep / "plots").iterdir()} == {"motion.png", "contacts.png",
+                                                         "floating.png"}
     _clean(browser, sweep / "report.html", tmp_path / "sweep.png")
     first = "document.querySelector('#jobs tbody tr td').textContent.trim()"
     assert browser.evaluate(first) == "#0"
