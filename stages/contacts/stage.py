@@ -58,16 +58,16 @@ def run(ctx: Any) -> dict[str, Any]:
         points = np.asarray(task["contacts"], dtype=float).reshape(-1, 3)
         normals = shape.project(points)[1]
         normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
-        samples, _ = surface_samples(shape, int(budget["samples"]))
-        allowed = limits.allowed(grasp, samples, shape.project(samples)[1])
-        pw, nw = grasp.world(points, normals)
+        samples, sample_normals = surface_samples(shape, int(budget["samples"]))
+        allowed = limits.allowed(grasp, samples, sample_normals)
+    pw, nw = grasp.world(points, normals)
+    if not auto:
         eps = grasp.exact_epsilon(pw, nw, tol=float(params["exact_tol"]))
         eps_pyr = grasp.pyramid_epsilon(pw, nw)
-    pw, nw = grasp.world(points, normals)
     sw = grasp.world(samples, shape.project(samples)[1])[0]
+    contact_allowed = limits.allowed(grasp, points, normals)
     ctx.save_arrays(contacts=points, normals=normals, contacts_world=pw, normals_world=nw,
-                    samples=samples, sample_allowed=allowed,
-                    contact_allowed=limits.allowed(grasp, points, normals))
+                    samples=samples, sample_allowed=allowed, contact_allowed=contact_allowed)
     ctx.write_json("contacts.json", {
         "source": metrics["source"], "epsilon": eps, "contacts": points.tolist(),
         "override": "task.contacts=" + json.dumps(np.round(points, 6).tolist(),
@@ -76,7 +76,7 @@ def run(ctx: Any) -> dict[str, Any]:
                     grasp.towards_palm,
                     f"{task['name']}: {metrics['source']} contacts, epsilon {eps:.4f}")
     metrics.update(limits.report(grasp, points, normals))
-    allowed_n = int(limits.allowed(grasp, points, normals).sum())
+    allowed_n = int(contact_allowed.sum())
     # chosen contacts always are; given ones are measured against the same limits
     within = allowed_n == len(points) and metrics["separation_min"] > 2.0 * limits.tip_radius
     metrics.update(n_contacts=len(points), epsilon=float(eps), epsilon_pyramid=float(eps_pyr),
