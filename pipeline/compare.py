@@ -113,9 +113,9 @@ def write(sweep_dir: Path, task: str, hands: list[str], runs: dict[str, Path | N
           cfg: Any, shared: list[str], refused: dict[str, str] | None = None) -> Path:
     """compare.html, compare.json and the plots, from the runs the sweep left."""
     from pipeline import api
-    from pipeline.report.render import write_page
-
+    from pipeline.app import compose_config
     from pipeline.dag import load_target
+    from pipeline.report.render import write_page
 
     figures = load_target(str(cfg.pipeline.get("comparison") or ""), "pipeline.comparison")
     module = importlib.import_module(figures.__module__)
@@ -123,8 +123,6 @@ def write(sweep_dir: Path, task: str, hands: list[str], runs: dict[str, Path | N
     for h in hands:
         where = runs.get(h)
         if h in (refused or {}):
-            from pipeline.app import compose_config
-
             hand_cfg = OmegaConf.to_container(compose_config([*shared, f"hand={h}"]).hand,
                                               resolve=True)
             rows.append({"hand": h, "figures": module.unrun(hand_cfg) if hasattr(
