@@ -82,6 +82,14 @@ def check(tasks: list[str], overrides: list[str]) -> dict[str, Any]:
             raise ConfigError("hand", "multitask designs the hand (hand=designed)",
                               str(cfg.hand.name))
         out[t] = cfg
+    budget = next(iter(out.values())).profile.get("shared_design") or {}
+    kf = budget.get("keyframes")
+    if not (kf == "all" or isinstance(kf, int) and not isinstance(kf, bool) and kf >= 2):
+        raise ConfigError("profile.shared_design.keyframes", "all, or an integer >= 2",
+                          kf)
+    scale = budget.get("iteration_scale")
+    if not (isinstance(scale, (int, float)) and not isinstance(scale, bool) and scale > 0):
+        raise ConfigError("profile.shared_design.iteration_scale", "a number > 0", scale)
     return out
 
 
@@ -93,7 +101,7 @@ def design_key(cfgs: dict[str, Any], floating: dict[str, Any]) -> str:
     fn = str(first.pipeline.get("shared_design"))
     return digest.sha256(digest.canonical_json({
         "floating": {t: e.key for t, e in floating.items()},
-        "synthesis": node(first.stage.synthesis), "budget": node(first.profile.synthesis),
+        "synthesis": node(first.stage.synthesis), "budget": node(first.profile.shared_design),
         "seed": int(first.seed), "function": fn,
         "code": digest.code_digest(fn.rpartition(".")[0])}))
 
@@ -119,7 +127,7 @@ def shared_design(cfgs: dict[str, Any], floating: dict[str, Any]) -> tuple[Path,
             t0 = time.perf_counter()
             figures = build([{"task": node(c.task), "object": node(c.object),
                               "floating": floating[t]} for t, c in cfgs.items()],
-                            node(first.stage.synthesis), node(first.profile.synthesis),
+                            node(first.stage.synthesis), node(first.profile.shared_design),
                             int(first.seed), tmp,
                             log=lambda m: print(f"  [shared_design] {m}", flush=True))
             final = cache.entry_dir(DESIGN_STAGE, key)

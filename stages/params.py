@@ -5,7 +5,7 @@ one line naming the key, not a failed stage or a nonsense result."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -290,6 +290,13 @@ class SynthesisBudget(IterationBudget):
 
 
 @dataclass
+class SharedDesignBudget(IterationBudget):
+    #: keyframes per task at least, or all (every frame); checked by pipeline.multitask,
+    #: the only reader
+    keyframes: Any = spec("all")
+
+
+@dataclass
 class GraspQualityBudget:
     stride: int = spec(ge=1)
     exact_every: int = spec(ge=1)
@@ -353,6 +360,7 @@ class ProfileParams:
     motion: Optional[MotionBudget] = None
     floating: Optional[IterationBudget] = None
     synthesis: Optional[SynthesisBudget] = None
+    shared_design: Optional[SharedDesignBudget] = None
     whole_hand: Optional[IterationBudget] = None
     grasp_quality: Optional[GraspQualityBudget] = None
     contacts: Optional[ContactsBudget] = None

@@ -65,9 +65,11 @@ def test_one_hand_for_three_tasks(shared):
             np.testing.assert_array_equal(f.axes, g.axes)
             np.testing.assert_array_equal(f.base_pos, g.base_pos)
     assert doc["joints_shared"] == [f.dof for f in first.fingers]
-    # the carried box and the turned sphere: valid plans that the simulation executes
-    for t in ("translate", "sphere_rotate"):
+    # the flipped box, the carried box and the turned sphere: valid plans with the one hand,
+    # which the simulation executes
+    for t in SET:
         assert rows[t]["whole_hand_valid"] and rows[t]["simulated_success"], rows[t]
+    assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-3000:]
     html = page.read_text()
     for t in SET:
         assert f'data-task="{t}"' in html
@@ -80,6 +82,12 @@ def test_one_hand_for_three_tasks(shared):
     (["multitask=no_such_set"], "multitask"),
     (["multitask=[translate,vertical_flip]", "hand=karlsruhe"], "hand"),
     (["multitask=[translate,vertical_flip]", "task.mu=-1"], "task.mu"),
+    (["multitask=[translate,vertical_flip]", "profile.shared_design.keyframes=some"],
+     "profile.shared_design.keyframes"),
+    (["multitask=[translate,vertical_flip]", "profile.shared_design.keyframes=1"],
+     "profile.shared_design.keyframes"),
+    (["multitask=[translate,vertical_flip]", "profile.shared_design.iteration_scale=0"],
+     "profile.shared_design.iteration_scale"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, key):
     res = multitask(*args, f"paths.outputs={tmp_path / 'out'}", timeout=120)

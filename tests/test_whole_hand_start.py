@@ -1,7 +1,8 @@
 """The whole-hand start (stages.whole_hand.solve.frontal_start): a contact span starts from
 the designed keyframe pose where its contact is on the tip's front, or close behind the
-equator for a finger without redundancy (another pose is another IK branch); otherwise from
-the reaching pose whose contact is nearest the tip's axis."""
+equator for a finger without redundancy (another pose is another IK branch), and for a
+redundant one too in the second start (``keep_branch``); otherwise from the reaching pose
+whose contact is nearest the tip's axis."""
 from __future__ import annotations
 
 import numpy as np
@@ -61,3 +62,18 @@ def test_a_redundant_finger_turns_its_tip_to_the_contact():
     q = frontal_start(f, centre, normal, q_key, np.random.default_rng(0))
     assert np.linalg.norm(finger_fk(f, q[None]).tip[0] - centre) < 1e-6
     assert angle_of(f, q, normal) <= FRONT_ANGLE_START_DEG
+
+
+def test_the_second_start_keeps_a_redundant_fingers_branch():
+    """keep_branch: the designed pose of a four-joint finger is kept close behind the equator
+    (the first start turned it onto the contact, above), and a contact far behind the tip
+    still starts from a frontal pose."""
+    f = finger(4)
+    q_key = np.array([0.3, 0.6, 0.7, 0.5])
+    centre, normal = contact_at(f, q_key, 0.5 * (90.0 + FRONT_ANGLE_KEEP_DEG))
+    q = frontal_start(f, centre, normal, q_key, np.random.default_rng(0), keep_branch=True)
+    assert np.abs(q - q_key).max() < 1e-6
+    centre, normal = contact_at(f, q_key, FRONT_ANGLE_KEEP_DEG + 30.0)
+    q = frontal_start(f, centre, normal, q_key, np.random.default_rng(0), keep_branch=True)
+    assert np.linalg.norm(finger_fk(f, q[None]).tip[0] - centre) < 1e-6
+    assert angle_of(f, q, normal) < FRONT_ANGLE_KEEP_DEG

@@ -73,12 +73,14 @@ def _reorder(P: PlanInPalm, order: np.ndarray) -> PlanInPalm:
                       P.base_p)
 
 
-def combine(tasks: Sequence[TaskPlan], keyframes: int) -> Combined:
-    """The tasks' keyframes as one plan, and the obstacles of every keyframe."""
+def combine(tasks: Sequence[TaskPlan], keyframes: int | str) -> Combined:
+    """The tasks' keyframes (at least ``keyframes`` per task, or ``"all"``: every frame) as
+    one plan, and the obstacles of every keyframe."""
     own = []
     for t in tasks:
         hand = ~np.asarray(t.plan["contact_is_environment"], bool)
-        frames = select_keyframes(np.asarray(t.plan["contact_c"])[:, hand], keyframes)
+        c = np.asarray(t.plan["contact_c"])[:, hand]
+        frames = select_keyframes(c, len(c) if keyframes == "all" else int(keyframes))
         own.append(plan_in_palm(t.plan, t.base_p, t.base_q, frames))
     n = {P.targets.shape[1] for P in own}
     if len(n) != 1:
@@ -121,7 +123,7 @@ def combine(tasks: Sequence[TaskPlan], keyframes: int) -> Combined:
     return Combined(P, obst, spans, order, own)
 
 
-def design(tasks: Sequence[TaskPlan], params: Mapping[str, Any], keyframes: int,
+def design(tasks: Sequence[TaskPlan], params: Mapping[str, Any], keyframes: int | str,
            palm_radius: float, seed: int, iteration_scale: float,
            mapper: Callable | None = None, log: Callable[[str], None] | None = None
            ) -> tuple[Attempt, list[Attempt], Combined]:

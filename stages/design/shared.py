@@ -24,7 +24,7 @@ def build(inputs: Sequence[Mapping[str, Any]], params: Mapping[str, Any],
           log: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Design one hand for every task of ``inputs`` (each: ``task`` and ``object`` config
     nodes, ``floating`` its floating stage's cache entry) with ``stage.synthesis`` params and
-    ``profile.synthesis`` budget; write it to ``out``; return its figures."""
+    ``profile.shared_design`` budget; write it to ``out``; return its figures."""
     tasks, keys = [], []
     for item in inputs:
         task, entry = item["task"], item["floating"]
@@ -40,7 +40,7 @@ def build(inputs: Sequence[Mapping[str, Any]], params: Mapping[str, Any],
         raise ValueError("the tasks place the hand's base differently (task.base); one hand "
                          "needs one base")
     palm_radius = float(inputs[0]["task"]["base"]["radius"])
-    best, attempts, comb = design(tasks, params, int(budget["keyframes"]), palm_radius, seed,
+    best, attempts, comb = design(tasks, params, budget["keyframes"], palm_radius, seed,
                                   float(budget["iteration_scale"]), log=log)
     hand = to_hand(best, palm_radius, float(params["density"]), float(params["v_max"]),
                    float(params["a_max"]))

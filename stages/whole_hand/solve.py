@@ -33,7 +33,10 @@ FRONT_ANGLE_START_DEG = 75.0
 #: reaching the same centre is another IK branch (a flipped elbow), which synthesis never
 #: checked between keyframes and which can carry a link through a neighbouring finger; a
 #: contact a few degrees behind the equator (synthesis holds the front softly) is the
-#: cheaper fault. A redundant finger turns its tip within its self-motion instead.
+#: cheaper fault. A redundant finger turns its tip within its self-motion instead, in the
+#: first start; the second start (``keep_branch``) keeps every finger's keyframe pose up to
+#: this angle, since the other point of its self-motion was never checked against the object
+#: and the other fingers either.
 FRONT_ANGLE_KEEP_DEG = 100.0
 #: a rolled start is used where the rolling equations hold to this (m/s), and its joints
 #: turn at most this fraction of their limit in a frame
@@ -97,11 +100,12 @@ def contact_targets(model: WholeHandModel, xf: np.ndarray) -> np.ndarray:
 
 
 def frontal_start(f: Finger, centre: np.ndarray, normal: np.ndarray, q_key: np.ndarray,
-                  rng: np.random.Generator, starts: int = 32) -> np.ndarray:
+                  rng: np.random.Generator, starts: int = 32, keep_branch: bool = False
+                  ) -> np.ndarray:
     """A pose putting the fingertip centre on ``centre`` (palm frame) with the contact, on the
     side ``-normal`` of the tip, on the tip's front hemisphere: the keyframe pose q_key where
     it already is (within FRONT_ANGLE_START_DEG of the tip's axis, FRONT_ANGLE_KEEP_DEG for a
-    finger of three joints or fewer), else of the IK solutions
+    finger of three joints or fewer, or for any with ``keep_branch``), else of the IK solutions
     from random starts that reach, the one whose contact is nearest the tip's axis."""
     cand = np.vstack([q_key, f.q_min + (f.q_max - f.q_min) * rng.uniform(size=(starts, f.dof))])
     q, err = ik_batch(f, centre, cand)
@@ -110,7 +114,7 @@ def frontal_start(f: Finger, centre: np.ndarray, normal: np.ndarray, q_key: np.n
     cos = -np.einsum("ba,b->a", st.R_tip[:, :, 0].T, normal)
     angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
     reached = err <= REACH_TOL
-    keep = FRONT_ANGLE_START_DEG if f.dof > 3 else FRONT_ANGLE_KEEP_DEG
+    keep = FRONT_ANGLE_START_DEG if f.dof > 3 and not keep_branch else FRONT_ANGLE_KEEP_DEG
     if reached[0] and angle[0] <= keep or not reached.any():
         return q[0]
     pick = np.flatnonzero(reached)
@@ -118,7 +122,8 @@ def frontal_start(f: Finger, centre: np.ndarray, normal: np.ndarray, q_key: np.n
 
 
 def initial_q(model: WholeHandModel, xf: np.ndarray, key_frames: np.ndarray,
-              key_q: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              key_q: np.ndarray, seed: int, keep_branch: bool = False
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The floating variables, joint trajectories and fingertip contact points to start from
     (xf, q, u). A finger in contact starts each contact span from a frontal pose
     (``frontal_start``) and follows its contact by IK frame after frame, each frame
@@ -129,7 +134,8 @@ def initial_q(model: WholeHandModel, xf: np.ndarray, key_frames: np.ndarray,
     with it. Between its contact spans a lifted finger moves linearly in joint space from
     where one span ends to where the next begins (before the first and after the last it
     holds still); a finger never in contact keeps the keyframe poses, interpolated in
-    time."""
+    time. ``keep_branch``: every finger, redundant or not, starts its spans from its keyframe
+    pose where the contact is at most FRONT_ANGLE_KEEP_DEG behind the tip's axis."""
     rng = np.random.default_rng(seed)
     hand = model.hand
     T = model.T
@@ -147,7 +153,8 @@ def initial_q(model: WholeHandModel, xf: np.ndarray, key_frames: np.ndarray,
         if not len(act):
             continue
         for t0 in act[np.r_[True, np.diff(act) > 1]]:  # where each contact span begins
-            q[t0, s] = frontal_start(f, targets[t0, j], normals[t0, j], q[t0, s], rng)
+            q[t0, s] = frontal_start(f, targets[t0, j], normals[t0, j], q[t0, s], rng,
+                                     keep_branch=keep_branch)
         travel = TRACK_STEP_MAX * min(float(f.v_max.min()) * model.floating.dt,
                                       np.radians(JOINT_STEP_MAX_DEG))
         q[act, s] = track_ik(f, targets[act, j], rng, q_start=q[act[0], s], guide=q[act, s],

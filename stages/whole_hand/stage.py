@@ -82,20 +82,38 @@ def run(ctx: Any) -> dict[str, Any]:
                            plan["contact_c"].copy(), eps=float(params["eps"]),
                            lam=float(params["lam"]),
                            obstacles=fixed_bodies(Rb, base_p, task.get("table"), side))
-    xf, q0, u0 = initial_q(model, xf, keys["keyframe_index"], keys["q"], int(ctx.cfg.seed))
-    x0 = model.join(xf, q0, u0)
     its = max(1, int(round(float(params["iterations"]) * float(budget["iteration_scale"]))))
     bar = Iterations(ctx.log, bar=ctx.progress, every=25)
-    res = solve(model, x0, params, its, progress=bar.update)
-    post, x, s, figures, series, ok, why = finish(model, fm, res.x, goals)
-    if not ok and res.status == "stalled" and res.iterations < its:
-        # stalled short of a valid plan: the rest of the budget, without the stall rule
-        more = solve(model, res.x, {**params, "solver": {**params["solver"], "stall_window": 0}},
-                     its - res.iterations,
-                     progress=lambda _, *a: bar.update("whole hand, without the stall rule", *a))
-        res = replace(more, iterations=res.iterations + more.iterations,
-                      history=res.history + more.history[1:])
-        post, x, s, figures, series, ok, why = finish(model, fm, res.x, goals)
+
+    def plan_from(x0: np.ndarray, label: str) -> tuple:
+        res = solve(model, x0, params, its, progress=lambda _, *a: bar.update(label, *a))
+        out = finish(model, fm, res.x, goals)
+        if not out[5] and res.status == "stalled" and res.iterations < its:
+            # stalled short of a valid plan: the rest of the budget, without the stall rule
+            more = solve(model, res.x,
+                         {**params, "solver": {**params["solver"], "stall_window": 0}},
+                         its - res.iterations,
+                         progress=lambda _, *a: bar.update(f"{label}, without the stall rule",
+                                                           *a))
+            res = replace(more, iterations=res.iterations + more.iterations,
+                          history=res.history + more.history[1:])
+            out = finish(model, fm, res.x, goals)
+        return (res, *out)
+
+    seed = int(ctx.cfg.seed)
+    start = "frontal"
+    x0 = model.join(*initial_q(model, xf, keys["keyframe_index"], keys["q"], seed))
+    res, post, x, s, figures, series, ok, why = plan_from(x0, "whole hand")
+    if not ok and any(f.dof > 3 for f in hand.fingers):
+        # a redundant finger started at another point of its self-motion than the design's,
+        # unchecked against the other fingers; the second start keeps every keyframe branch
+        x1 = model.join(*initial_q(model, xf, keys["keyframe_index"], keys["q"], seed,
+                                   keep_branch=True))
+        if not np.array_equal(x1, x0):
+            second = plan_from(x1, "whole hand, second start")
+            if second[6]:
+                res, post, x, s, figures, series, ok, why = second
+                start = "keyframe_branch"
     bar.close()
     fs = s.floating
     _, q, u = model.split(x)
@@ -130,6 +148,7 @@ def run(ctx: Any) -> dict[str, Any]:
                 qd=np.gradient(q, t, axis=0), tau=tau)
     metrics: dict[str, Any] = {
         "iterations": res.iterations, "solver_status": res.status, "cost": float(res.cost),
+        "start": start,
         "frames": fm.T, "contacts": fm.N, "joints_total": hand.nq,
         "infeasible_frames": len(post.infeasible_frames), **figures,
         "seconds": time.perf_counter() - t0,

@@ -15,6 +15,13 @@ synthesis:
   # keyframes at least (contact changes are always keyframes)
   keyframes: 12
   iteration_scale: 1.0
+shared_design:
+  # the one design over several tasks (python -m pipeline multitask=...): keyframes per task
+  # (all: every frame). Synthesis checks collisions at its keyframes only, and a hand shared
+  # by several tasks is cramped enough that, between sparse keyframes, it passes one finger
+  # through another (a detour at a single keyframe) in a way the whole-hand plan cannot undo
+  keyframes: all
+  iteration_scale: 1.0
 whole_hand:
   iteration_scale: 1.0
 grasp_quality:
