@@ -13,11 +13,13 @@ from typing import Any
 import numpy as np
 
 # the bars only: every figure below is recomputed here from the arrays, not by the stage
-from stages.contact.bars import (BALANCE_REL, CONTACT_SPEED_MAX, KINETIC_ANGLE_MAX_DEG,
-                                 KINETIC_RATIO_MIN, PATH_POS_TOL, PATH_ROT_TOL_DEG,
-                                 REVERSAL_MAX, SLIDE_STEP, STEP_ROT_SLACK_DEG,
-                                 TABLE_POWER_MAX, TIP_ANGLE_MAX_DEG)
+from stages.contact.bars import (BALANCE_REL, CONTACT_SPEED_MAX, JOINT_STEP_MAX_DEG,
+                                 KINETIC_ANGLE_MAX_DEG, KINETIC_RATIO_MIN, PATH_POS_TOL,
+                                 PATH_ROT_TOL_DEG, PENETRATION_TOL, REVERSAL_MAX, SLIDE_STEP,
+                                 STEP_ROT_SLACK_DEG, TABLE_POWER_MAX, TIP_ANGLE_MAX_DEG,
+                                 TIP_TOL)
 from stages.geometry import so3
+from stages.geometry.shapes import make_shape
 from stages.hands.collision import object_geometry  # the object's own coal shape
 
 
@@ -372,3 +374,22 @@ def whole_hand_executability(entry: Any, a: dict[str, np.ndarray], meta: dict[st
     out["finger_slides"] = int(slides.sum())
     out["finger_slides_kinetic"] = int((slides & kinetic).sum())
     return out
+
+
+def assert_executable(entry: Path, a: dict, meta: dict, cfg: Any) -> dict[str, Any]:
+    """DESIGN 11 for the whole-hand entry of a run with config ``cfg``, from the artifact and
+    hand.urdf alone, every figure within its bar; returns the figures."""
+    shape = make_shape(dict(cfg.object))
+    table = float(cfg.task.table.height) if cfg.task.get("table") is not None else None
+    e = whole_hand_executability(entry, a, meta, shape, table)
+    assert e["joint_step_max_deg"] <= JOINT_STEP_MAX_DEG, e
+    assert e["joint_speed_ratio_max"] <= 1.0 and e["joint_accel_ratio_max"] <= 1.0, e
+    assert e["subframe_penetration_max"] <= PENETRATION_TOL, e
+    assert e["tip_angle_excess_deg"] <= 0.0, e
+    assert e["tip_contact_distance_max"] <= TIP_TOL, e
+    assert e["finger_slides_kinetic"] == e["finger_slides"], e
+    # the stage reports the same sliding and rolling as the independent check
+    metrics = json.loads((entry / "metrics.json").read_text())
+    assert np.allclose(metrics["sliding_per_contact"], e["sliding_per_contact"], atol=1e-6)
+    assert np.allclose(metrics["rolling_per_contact"], e["rolling_per_contact"], atol=1e-6)
+    return e

@@ -8,8 +8,11 @@ import sys
 
 import numpy as np
 import pytest
+from omegaconf import OmegaConf
 
+from stages.geometry.shapes import make_shape
 from tests.conftest import REPO, assert_bad_input, env_with
+from tests.physics import assert_executable, assert_plan_physics
 
 SET = ["vertical_flip", "translate", "sphere_rotate"]
 
@@ -49,8 +52,15 @@ def test_one_hand_for_three_tasks(shared):
         assert wh.ok == r["whole_hand_valid"]
         if wh.ok:
             assert wh.metrics["valid"]
-            assert wh.arrays()["q"].shape[1] == sum(r["joints_shared"])
+            a = wh.arrays()
+            assert a["q"].shape[1] == sum(r["joints_shared"])
             assert r["simulated_success"] is not None
+            # the plan's physics and its executability between the frames, from the
+            # artifact and the exported hand.urdf alone
+            cfg = OmegaConf.load(run.path / "config.yaml")
+            meta = json.loads((wh.path / "meta.json").read_text())
+            assert_plan_physics(a, meta, make_shape(dict(cfg.object)))
+            assert_executable(wh.path, a, meta, cfg)
         else:
             assert r["reason"].startswith("whole_hand: "), r
         hands.append(json.loads((run.stages["shared_hand"].path / "morphology.json")

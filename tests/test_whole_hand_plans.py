@@ -16,16 +16,14 @@ import pytest
 from pipeline.app import compose_config
 from pipeline.regress import BASELINES, catalogue
 from pipeline.runner import prepare, run_pipeline
-from stages.contact.bars import (CATALOGUE_ROLLING_MIN, CATALOGUE_VALID_MIN,
-                                 JOINT_STEP_MAX_DEG, PENETRATION_TOL, ROLLING_SLIDE_MAX,
-                                 TIP_TOL)
+from stages.contact.bars import CATALOGUE_ROLLING_MIN, CATALOGUE_VALID_MIN, ROLLING_SLIDE_MAX
 from stages.geometry import so3
 from stages.geometry.shapes import make_shape
 from stages.hands import collision as col
 from stages.hands.kinematics import finger_fk, point_jacobian, tip_point
 from stages.hands.morphology import Hand
 from tests.mcap_check import read_messages, validate_mcap
-from tests.physics import assert_plan_physics, whole_hand_executability
+from tests.physics import assert_executable, assert_plan_physics
 
 pytestmark = pytest.mark.slow
 
@@ -115,24 +113,6 @@ def test_whole_hand_plan_is_valid(catalogue_outputs, task, hand):
     assert metrics["valid"] is True and metrics["status"] == "ok"
     assert metrics["slip_object_total"] >= 0 and metrics["slip_finger_total"] >= 0
     assert_executable(Path(rec.path), a, meta, cfg)
-
-
-def assert_executable(entry: Path, a: dict, meta: dict, cfg) -> dict:
-    """DESIGN 11 from the artifact and hand.urdf alone; returns the figures."""
-    shape = make_shape(dict(cfg.object))
-    table = float(cfg.task.table.height) if cfg.task.get("table") is not None else None
-    e = whole_hand_executability(entry, a, meta, shape, table)
-    assert e["joint_step_max_deg"] <= JOINT_STEP_MAX_DEG, e
-    assert e["joint_speed_ratio_max"] <= 1.0 and e["joint_accel_ratio_max"] <= 1.0, e
-    assert e["subframe_penetration_max"] <= PENETRATION_TOL, e
-    assert e["tip_angle_excess_deg"] <= 0.0, e
-    assert e["tip_contact_distance_max"] <= TIP_TOL, e
-    assert e["finger_slides_kinetic"] == e["finger_slides"], e
-    # the stage reports the same sliding and rolling as the independent check
-    metrics = json.loads((entry / "metrics.json").read_text())
-    assert np.allclose(metrics["sliding_per_contact"], e["sliding_per_contact"], atol=1e-6)
-    assert np.allclose(metrics["rolling_per_contact"], e["rolling_per_contact"], atol=1e-6)
-    return e
 
 
 def _check_designed(outputs: Path, task: str) -> tuple[str, str, list[float]]:

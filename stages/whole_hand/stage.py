@@ -86,9 +86,11 @@ def run(ctx: Any) -> dict[str, Any]:
     bar = Iterations(ctx.log, bar=ctx.progress, every=25)
 
     def plan_from(x0: np.ndarray, label: str) -> tuple:
+        """(solve result, *finish's): the plan solved from x0 and checked."""
         res = solve(model, x0, params, its, progress=lambda _, *a: bar.update(label, *a))
         out = finish(model, fm, res.x, goals)
-        if not out[5] and res.status == "stalled" and res.iterations < its:
+        ok = out[5]
+        if not ok and res.status == "stalled" and res.iterations < its:
             # stalled short of a valid plan: the rest of the budget, without the stall rule
             more = solve(model, res.x,
                          {**params, "solver": {**params["solver"], "stall_window": 0}},
@@ -111,7 +113,7 @@ def run(ctx: Any) -> dict[str, Any]:
                                    keep_branch=True))
         if not np.array_equal(x1, x0):
             second = plan_from(x1, "whole hand, second start")
-            if second[6]:
+            if second[6]:  # its verdict
                 res, post, x, s, figures, series, ok, why = second
                 start = "keyframe_branch"
     bar.close()
