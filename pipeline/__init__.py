@@ -2,6 +2,11 @@
 
 It knows no robotics. Stages are found through the DAG configuration (``conf/pipeline``).
 """
+# First of all, before anything loads numpy: the floating point every stage computes with
+# (pipeline/numerics.py).
+from pipeline import numerics as _numerics
+
+_numerics.pin()
 
 from omegaconf import OmegaConf as _OmegaConf
 

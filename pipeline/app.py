@@ -429,9 +429,14 @@ def entry(args: Sequence[str]) -> int:
     run directly on the composed config (one composition, nothing written before
     validation); flags (``-m``, ``--cfg``, ``--help``, ...) go through Hydra's app, after
     :func:`precheck` (Hydra's app may end the process itself)."""
-    from pipeline import logs
+    from pipeline import logs, numerics
 
     args = list(args)
+    try:
+        numerics.mode()
+    except ConfigError as exc:
+        print(exc.line(), file=sys.stderr)
+        return 2
     if any(a.split("=", 1)[0].lstrip("+~") == "multitask" for a in args):
         from pipeline.multitask import main as multitask
 

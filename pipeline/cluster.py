@@ -17,6 +17,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
 
+from pipeline import numerics
+
 log = logging.getLogger(__name__)
 
 #: each worker is one process with one thread; numeric libraries must not spawn more
@@ -200,6 +202,7 @@ def scheduler_address(scheduler_file: str) -> str:
 
 def _local_cluster(n_workers: int, threads_per_worker: int, host: str, dashboard: bool,
                    dashboard_address: str | None, env: dict[str, str]) -> Any:
+    import dask
     from distributed import Nanny, Scheduler, SpecCluster
     from distributed.security import Security
     from distributed.worker_memory import parse_memory_limit
@@ -218,8 +221,16 @@ def _local_cluster(n_workers: int, threads_per_worker: int, host: str, dashboard
         "memory_limit": parse_memory_limit("auto", 1, n_workers, logger=log),
         "dashboard": False, "dashboard_address": None,
         "worker_class": __getattr__("NoHTTPWorker"), "silence_logs": logging.WARNING}}
-    return SpecCluster(scheduler=scheduler, workers={i: worker for i in range(n_workers)},
-                       security=security, silence_logs=logging.WARNING)
+    # The pinned numerics (pipeline/numerics.py) go into the nannies' pre-spawn environment:
+    # a worker process loads numpy before it applies the nanny's ``env``, so only variables
+    # set before the spawn choose its kernels. A nanny takes them from os.environ before its
+    # config, so both hold the pins while the nannies are made (and keep them for restarts).
+    with numerics.children_pinned() as pinned, dask.config.set(
+            {"distributed.nanny.pre-spawn-environ": {
+                **dask.config.get("distributed.nanny.pre-spawn-environ", default={}),
+                **pinned}}):
+        return SpecCluster(scheduler=scheduler, workers={i: worker for i in range(n_workers)},
+                           security=security, silence_logs=logging.WARNING)
 
 
 def _announce_dashboard(client: Any) -> None:

@@ -94,7 +94,7 @@ def check(tasks: list[str], overrides: list[str]) -> dict[str, Any]:
 
 
 def design_key(cfgs: dict[str, Any], floating: dict[str, Any]) -> str:
-    from pipeline import digest
+    from pipeline import digest, numerics
 
     first = next(iter(cfgs.values()))
     node = lambda n: OmegaConf.to_container(n, resolve=True)  # noqa: E731
@@ -103,13 +103,16 @@ def design_key(cfgs: dict[str, Any], floating: dict[str, Any]) -> str:
         "floating": {t: e.key for t, e in floating.items()},
         "synthesis": node(first.stage.synthesis), "budget": node(first.profile.shared_design),
         "seed": int(first.seed), "function": fn,
-        "code": digest.code_digest(fn.rpartition(".")[0])}))
+        "code": digest.code_digest(fn.rpartition(".")[0]),
+        "libraries": digest.library_majors(tuple(first.cache.libraries)),
+        "numerics": numerics.key()}))
 
 
 def shared_design(cfgs: dict[str, Any], floating: dict[str, Any]) -> tuple[Path, str]:
     """The design's cache entry (computed once per key) and the hand config's name."""
     from pipeline.cache import Cache
     from pipeline.dag import load_target
+    from pipeline.runner import one_blas_thread
 
     first = next(iter(cfgs.values()))
     cache = Cache(Path(str(first.cache.dir)).expanduser().resolve())
@@ -125,11 +128,12 @@ def shared_design(cfgs: dict[str, Any], floating: dict[str, Any]) -> tuple[Path,
             build = load_target(str(first.pipeline.get("shared_design") or ""),
                                 "pipeline.shared_design")
             t0 = time.perf_counter()
-            figures = build([{"task": node(c.task), "object": node(c.object),
-                              "floating": floating[t]} for t, c in cfgs.items()],
-                            node(first.stage.synthesis), node(first.profile.shared_design),
-                            int(first.seed), tmp,
-                            log=lambda m: print(f"  [shared_design] {m}", flush=True))
+            with one_blas_thread():  # as every stage computes (pipeline.runner)
+                figures = build([{"task": node(c.task), "object": node(c.object),
+                                  "floating": floating[t]} for t, c in cfgs.items()],
+                                node(first.stage.synthesis), node(first.profile.shared_design),
+                                int(first.seed), tmp,
+                                log=lambda m: print(f"  [shared_design] {m}", flush=True))
             final = cache.entry_dir(DESIGN_STAGE, key)
             conf = tmp / "conf" / "hand"
             conf.mkdir(parents=True)

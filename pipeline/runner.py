@@ -17,7 +17,7 @@ from typing import Any, Callable
 
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline import digest, objective, schema
+from pipeline import digest, numerics, objective, schema
 from pipeline.artifacts import read_json, save_arrays, write_json
 from pipeline.cache import Cache, Entry
 from pipeline.dag import Dag, Stage, check_target, load_target
@@ -109,6 +109,8 @@ def stage_key(stage: Stage, container: dict, upstream: dict[str, str],
         "config": {p: _select_nodes(container, (p,)) for p in stage.reads},
         "upstream": upstream,
         "libraries": digest.library_majors(libraries),
+        # the kernels the numbers were computed with (pipeline/numerics.py)
+        "numerics": numerics.key(),
     }
     files = {k: v for k, v in digest.file_digests(schema.Config, container).items()
              if any(k == p or k.startswith(p + ".") for p in stage.reads)}
@@ -387,6 +389,7 @@ def _compute_entry(stage: Stage, key: str, key_inputs: dict, container: dict,
             "library_versions": digest.library_versions(tuple(container["cache"]["libraries"])),
             "task": task.get("name") if isinstance(task, dict) else None,
             "seconds": seconds, "created": wall0, "python": sys.version.split()[0],
+            "environment": numerics.environment(),
         })
     except OSError as exc:
         reason = OutputError.from_os(exc).line()

@@ -12,6 +12,8 @@ from typing import Iterator
 
 import pytest
 
+import pipeline  # noqa: F401  (first: pins the numerics before anything loads numpy)
+
 REPO = Path(__file__).resolve().parent.parent
 TEST_CONF = REPO / "tests" / "conf"
 

@@ -90,3 +90,77 @@ def test_a_baseline_keeps_its_time_when_the_run_was_served_from_the_cache(tmp_pa
     assert json.loads(path.read_text())["seconds"] == 42.0
     write_baseline({**computed, "seconds": 30.0}, path, {})
     assert json.loads(path.read_text())["seconds"] == 30.0
+
+
+def test_a_measured_spread_is_each_figures_tolerance_and_verdicts_stay_exact():
+    baseline = {"metrics": {"s.x": 1.0, "s.y": 2.0, "s.ok": True, "s.status": "ok"},
+                "spread": {"s.x": 0.1, "s.y": 0.0}, "ignore": []}
+    run = {"ok": True, "metrics": {"s.x": 1.09, "s.y": 2.0, "s.ok": True, "s.status": "ok"}}
+    assert compare(run, baseline) == []
+    # beyond its spread; a spread of 0 is bit for bit
+    out = compare({**run, "metrics": {**run["metrics"], "s.x": 1.11,
+                                      "s.y": 2.0 + 4e-16}}, baseline)
+    assert len(out) == 2 and all("beyond its measured spread" in p for p in out)
+    # a verdict flipped fails whatever the spreads
+    assert compare({**run, "metrics": {**run["metrics"], "s.ok": False}}, baseline) != []
+    assert compare({**run, "metrics": {**run["metrics"], "s.status": "short"}}, baseline) != []
+
+
+def test_the_spread_is_the_largest_distance_from_the_reference_over_the_variants():
+    from pipeline.spread import task_spread
+
+    rec = {"s": {"state": "computed", "status": "ok", "reason": ""}}
+    ref = {"metrics": {"s.x": 1.0, "s.n": 3, "s.ok": True}, "records": rec}
+    same = {"metrics": dict(ref["metrics"]), "records": rec}
+    moved = {"metrics": {"s.x": 0.7, "s.n": 4, "s.ok": False}, "records": rec}
+    out = task_spread(ref, {"pinned": same, "native": moved,
+                            "other": {"metrics": {"s.x": 1.2, "s.n": 3, "s.ok": True},
+                                      "records": rec}})
+    assert out["spread"] == {"s.n": 1.0, "s.x": pytest.approx(0.3)}
+    assert out["identical"] == {"pinned": True, "native": False, "other": False}
+    assert out["unstable"] == {"s.ok": {"reference": True, "native": False}}
+    failed = {"metrics": {"s.x": 1.0}, "records": {"s": {**rec["s"], "state": "failed"}}}
+    out = task_spread(ref, {"broken": failed})
+    assert out["unstable"]["s.state"] == {"reference": "computed", "broken": "failed"}
+    assert out["unstable"]["s.n"] == {"reference": 3, "broken": None}
+
+
+def test_a_failure_says_how_todays_environment_differs_from_the_baselines():
+    from pipeline.regress import environment_differences
+
+    base = {"numpy_simd": ["X86_V3"], "blas": [{"core": "Haswell"}], "mode": "pinned",
+            "libraries": {"numpy": "2.4.6", "scipy": "1.17.1"}}
+    assert environment_differences(base, dict(base)) == []
+    other = {**base, "numpy_simd": ["X86_V3", "X86_V4"], "blas": [{"core": "SkylakeX"}],
+             "libraries": {"numpy": "2.4.7", "scipy": "1.17.1"}}
+    out = environment_differences(other, base)
+    assert len(out) == 3 and any("SkylakeX" in d for d in out) and any("2.4.7" in d for d in out)
+    assert environment_differences(base, None) == ["no environment recorded"]
+
+
+def test_a_baseline_records_its_environment_and_the_measured_spread(tmp_path):
+    from pipeline.regress import write_baseline
+
+    path = tmp_path / "t.json"
+    result = {"task": "t", "metrics": {"s.x": 1.0, "s.seconds": 2.0}, "seconds": 3.0,
+              "records": {"s": {"state": "computed", "reason": ""}},
+              "environment": {"mode": "pinned", "numpy_simd": ["X86_V3"]}}
+    write_baseline(result, path, {}, {"spread": {"s.x": 0.5, "s.seconds": 1.0},
+                                      "identical": {"v": False}, "unstable": {}})
+    data = json.loads(path.read_text())
+    assert data["environment"]["numpy_simd"] == ["X86_V3"]
+    assert data["spread"] == {"s.x": 0.5}  # timings are never compared
+    assert data["variants"] == {"identical": {"v": False}, "unstable": {}}
+    write_baseline(result, path, {})  # without variants: no spread (the fallback applies)
+    assert "spread" not in json.loads(path.read_text())
+
+
+def test_variants_and_order_are_checked():
+    from pipeline.regress import parse_args
+    from pipeline.spread import VARIANTS
+
+    assert parse_args(["variants=all"])[0]["variants"] == list(VARIANTS)
+    with pytest.raises(SystemExit, match="variants: allowed"):
+        parse_args(["variants=[fast]"])
+    with pytest.raises(SystemExit, match="order: allowed"):
+        parse_args(["order=random"])

@@ -279,7 +279,8 @@ class _Search:
             improved = False
             for i in rng.permutation(len(idx)):
                 others = np.delete(idx, i)
-                near = pool[np.argsort(np.linalg.norm(self.x[pool] - self.x[idx[i]], axis=1))
+                near = pool[np.argsort(np.linalg.norm(self.x[pool] - self.x[idx[i]], axis=1),
+                                       kind="stable")  # ties in sample order on any CPU
                             [1:1 + candidates // 4]]
                 trial = np.unique(np.concatenate([rng.choice(pool, min(candidates, len(pool)),
                                                              replace=False), near]))
@@ -378,4 +379,4 @@ def _around(grasp: Grasp, pw: np.ndarray, nw: np.ndarray) -> np.ndarray:
     u = grasp.towards_palm
     t = so3.tangent_basis(u)
     r = pw - grasp.pos
-    return np.argsort(np.arctan2(r @ t[1], r @ t[0]))
+    return np.argsort(np.arctan2(r @ t[1], r @ t[0]), kind="stable")

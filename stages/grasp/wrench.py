@@ -106,7 +106,9 @@ def hull_quality(points: np.ndarray) -> HullQuality:
         return _degenerate()
     # facets: normal . x + offset <= 0 inside, unit normals; the origin's distance to each
     dist = -hull.equations[:, -1]
-    order = np.argsort(dist)
+    # stable: equal distances (symmetric grasps) keep Qhull's facet order on any CPU, where
+    # numpy's default sort orders ties by its SIMD kernel
+    order = np.argsort(dist, kind="stable")
     eps = float(dist[order[0]])
     scale = float(np.abs(P).max())
     if eps <= 1e-12 * max(scale, 1e-300):

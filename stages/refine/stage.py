@@ -48,6 +48,24 @@ def _cma(x0: np.ndarray, sigma0: float, popsize: int, seed: int) -> Any:
         "verbose": -9, "verb_log": 0, "verb_disp": 0, "tolfun": 0.0, "tolx": 1e-9})
 
 
+class OwnStream:
+    """cma samples from numpy's global RNG (seeded by its ``seed`` option). Another job in the
+    same worker process (the worker secedes while the batch runs) may draw from or reseed that
+    RNG between two generations; each ``with`` block here restores this search's own state
+    first and keeps it after, so the search's numbers do not depend on what else ran."""
+
+    def __init__(self) -> None:
+        self.state = np.random.get_state()
+
+    def __enter__(self) -> None:
+        self.saved = np.random.get_state()
+        np.random.set_state(self.state)
+
+    def __exit__(self, *exc: object) -> None:
+        self.state = np.random.get_state()
+        np.random.set_state(self.saved)
+
+
 def run(ctx: Any) -> dict[str, Any]:
     t0 = time.perf_counter()
     c = ctx.cfg
@@ -65,6 +83,7 @@ def run(ctx: Any) -> dict[str, Any]:
     x0 = space.unit(params)
     weight = float(search["error_weight"])
     es = _cma(x0, float(search["sigma0"]), int(budget["popsize"]), int(search["seed"]))
+    stream = OwnStream()  # right after the seeding: the search's stream from here on
     gens, xs, costs, rates = [], [], [], []
     n_train = len(train)
     with trials(setup, ctx.dask) as evaluate:
@@ -72,7 +91,8 @@ def run(ctx: Any) -> dict[str, Any]:
                 f"{n_train} draws, on {evaluate.where}")
         cost_nominal = rate_nominal = None
         for g in range(int(budget["generations"])):
-            X = [np.asarray(x, float) for x in es.ask()]
+            with stream:
+                X = [np.asarray(x, float) for x in es.ask()]
             batch = X if g else [x0] + X  # the nominal settings run with the first batch
             settings = [space.settings(params, x) for x in batch for _ in range(n_train)]
             outs = evaluate(settings, train * len(batch))
@@ -82,7 +102,8 @@ def run(ctx: Any) -> dict[str, Any]:
                 rate_nominal = robust.summary(per[0])["success_rate"]
                 per = per[1:]
             f = [robust.cost(o, weight) for o in per]
-            es.tell(X, f)
+            with stream:
+                es.tell(X, f)
             gens += [g] * len(X)
             xs += X
             costs += f
