@@ -337,7 +337,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if opts["update"] and opts["variants"]:
         from pipeline.spread import measure
 
-        spreads, envs = measure(tasks, overrides, opts["variants"], results)
+        outputs = next((o.partition("=")[2] for o in reversed(overrides)
+                        if o.startswith("paths.outputs=")), "outputs")
+        ignore = sorted(set(DEFAULT_IGNORE) | set(shared.get("ignore", [])))
+        spreads, envs = measure(tasks, overrides, opts["variants"], results,
+                                Path(outputs).expanduser().resolve() / "variants", ignore)
         for name, e in envs.items():
             same = sum(bool(s["identical"].get(name)) for s in spreads.values())
             print(f"variant {name}: bit-identical on {same} of {len(spreads)} tasks; "

@@ -2,8 +2,9 @@
 
 ``python -m pipeline.regress update=true variants=all`` runs the catalogue once as the
 reference (the baselines), then once per variant below in a child process with that variant's
-environment, worker count and task order, each into an outputs folder of its own (so nothing
-is served from the reference's cache). Per task and figure, the largest distance from the
+environment, worker count and task order, each into an outputs folder of its own
+(``<paths.outputs>/variants/<variant>``, so nothing is served from the reference's cache; its
+results stay beside it as ``<variant>.json``). Per task and figure, the largest distance from the
 reference is the figure's ``spread``, stored with the baseline and used as its tolerance.
 
 - Variants with the pins on emulate machines whose BLAS kernels, thread counts, worker count
@@ -16,12 +17,12 @@ reference is the figure's ``spread``, stored with the baseline and used as its t
 """
 from __future__ import annotations
 
+import fnmatch
 import json
 import math
 import os
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -35,16 +36,16 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "pinned_other_machine": {
         "env": {"OPENBLAS_CORETYPE": "Sandybridge", "OPENBLAS_NUM_THREADS": "2",
                 "OMP_NUM_THREADS": "2", "PYTHONHASHSEED": "1"},
-        "workers": 1, "order": "reverse"},
+        "workers": 1, "order": "reverse", "pinned": True},
     # the pins off: OpenBLAS's AVX (Sandybridge) kernels
     "native_blas_sandybridge": {
         "env": {"HANDDESIGN_NUMERICS": "native", "OPENBLAS_CORETYPE": "Sandybridge"},
-        "workers": 2, "order": "longest"},
+        "workers": 2, "order": "longest", "pinned": False},
     # the pins off: a CPU without AVX2 (numpy's baseline loops, OpenBLAS's AVX kernels)
     "native_no_avx2": {
         "env": {"HANDDESIGN_NUMERICS": "native", "OPENBLAS_CORETYPE": "Sandybridge",
                 "NPY_DISABLE_CPU_FEATURES": "X86_V3"},
-        "workers": 2, "order": "reverse"},
+        "workers": 2, "order": "reverse", "pinned": False},
 }
 
 
@@ -79,9 +80,12 @@ def run_variant(name: str, tasks: Sequence[str], overrides: Sequence[str],
     return json.loads(results.read_text())
 
 
-def task_spread(ref: dict, runs: dict[str, dict]) -> dict[str, Any]:
-    """One task's record: the spread of each numeric figure over the variants, the variants
-    that were bit-identical, and the verdicts (states, booleans, strings) a variant changed."""
+def task_spread(ref: dict, runs: dict[str, dict], ignore: Sequence[str] = ()
+                ) -> dict[str, Any]:
+    """One task's record: the spread of each numeric figure over the variants, whether each
+    variant with the pins on was bit-identical (as it must be; the others differ by design),
+    and the verdicts (states, booleans, strings) a variant changed. Figures matching
+    ``ignore`` (the timings) take no part."""
     spread: dict[str, float] = {}
     unstable: dict[str, dict[str, Any]] = {}
     identical: dict[str, bool] = {}
@@ -94,6 +98,8 @@ def task_spread(ref: dict, runs: dict[str, dict]) -> dict[str, Any]:
                 if got != rec["state"]:
                     unstable.setdefault(f"{n}.state", {"reference": rec["state"]})[name] = got
         for key, want in ref["metrics"].items():
+            if any(fnmatch.fnmatch(key, p) for p in ignore):
+                continue
             have = r["metrics"].get(key)
             if numeric(want) and numeric(have):
                 d = distance(have, want)
@@ -102,23 +108,26 @@ def task_spread(ref: dict, runs: dict[str, dict]) -> dict[str, Any]:
             elif have != want:
                 same = False
                 unstable.setdefault(key, {"reference": want})[name] = have
-        identical[name] = same
+        if VARIANTS.get(name, {}).get("pinned", True):
+            identical[name] = same
     for key, want in ref["metrics"].items():
-        if numeric(want):
+        if numeric(want) and not any(fnmatch.fnmatch(key, p) for p in ignore):
             spread.setdefault(key, 0.0)
     return {"spread": {k: v for k, v in sorted(spread.items())},
             "unstable": unstable, "identical": identical}
 
 
 def measure(tasks: Sequence[str], overrides: Sequence[str], names: Sequence[str],
-            ref: dict[str, dict]) -> tuple[dict[str, dict], dict[str, dict]]:
-    """Every variant in ``names`` over ``tasks``: per task its record (:func:`task_spread`),
-    and per variant what its workers computed with."""
+            ref: dict[str, dict], work: Path, ignore: Sequence[str] = ()
+            ) -> tuple[dict[str, dict], dict[str, dict]]:
+    """Every variant in ``names`` over ``tasks``, each run into ``work/<variant>`` (its
+    outputs and cache) with its results beside it as ``work/<variant>.json``: per task its
+    record (:func:`task_spread`), and per variant what its workers computed with."""
     runs: dict[str, dict[str, dict]] = {}
-    with tempfile.TemporaryDirectory(prefix="handdesign-variants-") as tmp:
-        for name in names:
-            runs[name] = run_variant(name, tasks, overrides, Path(tmp))
-    per_task = {t: task_spread(ref[t], {n: runs[n][t] for n in names if t in runs[n]})
+    work.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        runs[name] = run_variant(name, tasks, overrides, work)
+    per_task = {t: task_spread(ref[t], {n: runs[n][t] for n in names if t in runs[n]}, ignore)
                 for t in tasks if t in ref}
     envs = {n: {"spec": VARIANTS[n],
                 "numerics": next((r.get("numerics") for r in runs[n].values()

@@ -118,6 +118,13 @@ def test_the_spread_is_the_largest_distance_from_the_reference_over_the_variants
                                       "records": rec}})
     assert out["spread"] == {"s.n": 1.0, "s.x": pytest.approx(0.3)}
     assert out["identical"] == {"pinned": True, "native": False, "other": False}
+    # timings take no part; a variant with the pins off is not judged for identity
+    timed = {"metrics": {**ref["metrics"], "s.seconds": 2.0}, "records": rec}
+    only = task_spread({**ref, "metrics": {**ref["metrics"], "s.seconds": 1.0}},
+                       {"pinned_other_machine": timed, "native_no_avx2": timed},
+                       ignore=["*.seconds"])
+    assert only["identical"] == {"pinned_other_machine": True}
+    assert "s.seconds" not in only["spread"]
     assert out["unstable"] == {"s.ok": {"reference": True, "native": False}}
     failed = {"metrics": {"s.x": 1.0}, "records": {"s": {**rec["s"], "state": "failed"}}}
     out = task_spread(ref, {"broken": failed})
