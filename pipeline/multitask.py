@@ -81,6 +81,10 @@ def check(tasks: list[str], overrides: list[str]) -> dict[str, Any]:
         if str(cfg.hand.kind) != "designed":
             raise ConfigError("hand", "multitask designs the hand (hand=designed)",
                               str(cfg.hand.name))
+        if cfg.task.get("base") == "auto":
+            raise ConfigError(f"task.base ({t})", "one hand for several tasks stands where the "
+                              "tasks place it: give each task.base as {pos, rpy_deg, radius}",
+                              "auto")
         out[t] = cfg
     budget = next(iter(out.values())).profile.get("shared_design") or {}
     kf = budget.get("keyframes")

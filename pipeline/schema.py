@@ -119,6 +119,10 @@ CONTACTS_SAYS = ("a list of points [x, y, z] on the object's surface (object fra
                  "auto (the contacts stage chooses task.n_contacts of them)")
 
 
+BASE_SAYS = ("{pos: [x, y, z], rpy_deg: [roll, pitch, yaw], radius: r} (world, m, deg), or "
+             "auto (the contacts stage places the palm facing the object)")
+
+
 @dataclass
 class TaskConfig:
     #: names the run directory, so it is a plain file name
@@ -145,7 +149,9 @@ class TaskConfig:
     environment_contacts: List[Any] = spec([], items={"length": 3, "numbers": True})
     #: a point fixed on the object that ee_path segments steer (drawing tasks), object frame
     ce_point: Optional[List[float]] = spec(None, length=3)
-    base: BaseConfig = field(default_factory=BaseConfig)
+    #: the hand's palm placement, or ``auto`` (the default): the contacts stage places it
+    #: facing the object (stages/grasp/placement.py); typed Any for that word
+    base: Any = spec("auto", schema=BaseConfig, word="auto", word_says=BASE_SAYS)
 
 
 @dataclass

@@ -56,7 +56,7 @@ def check_finite(node: Any, key: str = "") -> None:
 def _check_value(key: str, value: Any, meta: dict) -> None:
     if value is None:
         return
-    if "word" in meta and not isinstance(value, list):
+    if "word" in meta and not isinstance(value, (list, dict)):
         # a list, or the one word that stands for it
         if value != meta["word"]:
             raise ConfigError(key, meta.get("word_says", f"a list or {meta['word']}"), value)
@@ -190,6 +190,10 @@ def check_node(cls: type, value: Any, key: str, *, extra_keys: Iterable[str] = (
                 raise ConfigError(sub, f"required: {_describe(_optional(hints[name])[0])}")
             continue
         tp = hints[name]
+        if "word" in f.metadata and isinstance(value[name], str):
+            # the one word that stands for the value (a list's, a node's), or nothing
+            _check_value(sub, value[name], dict(f.metadata))
+            continue
         if "schema" in f.metadata:
             tp = Optional[f.metadata["schema"]]
         check_type(sub, value[name], tp)

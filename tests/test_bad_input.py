@@ -170,6 +170,11 @@ CASES = [
     (["task.n_contacts=3"], "task.n_contacts: only with task.contacts: auto"),
     (["stage.contacts.approach_deg=0"], "stage.contacts.approach_deg: must be > 0"),
     (["profile.contacts.starts=0"], "profile.contacts.starts: must be >= 1"),
+    # the palm's placement: a pose, or auto (a reference hand is placed by the task)
+    (["task.base=below"], "task.base: {pos: [x, y, z], rpy_deg: [roll, pitch, yaw], radius: r}"),
+    (["task.base={pos: [0,0,0], rpy_deg: [0,0,0], radius: -0.05}"], "task.base.radius: must be "
+                                                                    "> 0"),
+    (["hand=dlr2", "task.base=auto"], "task.base: a reference hand is placed by the task"),
     # paths
     (["task.name=x/../../../../escaped"], "task.name"),
     (["task.name=" + "a" * 300], "task.name"),

@@ -21,6 +21,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from pipeline.errors import StageFailed
+from stages.grasp import placement
 from stages.grasp.choice import Grasp, Limits, choose, surface_samples
 from stages.tasks.model import ObjectModel
 from stages.viz.contacts import contacts_figure
@@ -34,32 +35,60 @@ def run(ctx: Any) -> dict[str, Any]:
                                            c.profile.contacts))
     shape = ObjectModel.from_config(obj).shape
     goals = ctx.inputs["motion"].arrays()
-    grasp = Grasp.from_task(task, shape, int(params["edges"]),
-                            (goals["goal_pos"], goals["goal_quat"]))
+    path = (goals["goal_pos"], goals["goal_quat"])
     limits = Limits(float(params["approach_deg"]), float(params["tip_radius"]),
                     float(params["table_clearance"]), float(params["edge_margin"]))
     auto = task["contacts"] == "auto"
-    metrics: dict[str, Any] = {"source": "auto" if auto else "given"}
+    placed = task["base"] == "auto"
+    metrics: dict[str, Any] = {"source": "auto" if auto else "given",
+                               "base_source": "chosen" if placed else "given"}
+    if not auto and placed:  # the palm faces the given contacts
+        given = np.asarray(task["contacts"], dtype=float).reshape(-1, 3)
+        probe = Grasp.from_task({**task, "base": placement.candidates(task)[0][1]}, shape,
+                                int(params["edges"]), path)
+        side, task["base"] = placement.facing(task, probe.world(
+            given, _unit(shape.project(given)[1]))[1])
+        metrics["base_side"] = side
     if auto:
-        try:
-            ch = choose(grasp, limits, int(task["n_contacts"]), int(budget["samples"]),
-                        int(budget["starts"]), int(budget["rounds"]),
-                        int(budget["candidates"]), int(c.seed),
-                        exact_tol=float(params["exact_tol"]))
-        except ValueError as err:
-            raise StageFailed(f"no initial contacts: {err}", {"status": "failed", **metrics}
-                              ) from err
+        sides = (placement.candidates(task) if placed else [("given", task["base"])])
+        tried = []
+        for side, base in sides:
+            grasp = Grasp.from_task({**task, "base": base}, shape, int(params["edges"]), path)
+            try:
+                ch = choose(grasp, limits, int(task["n_contacts"]), int(budget["samples"]),
+                            int(budget["starts"]), int(budget["rounds"]),
+                            int(budget["candidates"]), int(c.seed),
+                            exact_tol=float(params["exact_tol"]))
+            except ValueError as err:
+                if not placed:
+                    raise StageFailed(f"no initial contacts: {err}",
+                                      {"status": "failed", **metrics}) from err
+                continue  # this side leaves no room: the next one
+            tried.append((side, base, ch.epsilon, (ch, grasp)))
+            if placed and ch.epsilon > 0.0:
+                break
+        if not tried:
+            raise StageFailed("no initial contacts from any side of the object",
+                              {"status": "failed", **metrics})
+        side, task["base"], _, (ch, grasp) = tried[placement.first_closing(tried)]
+        if placed:
+            metrics.update(base_side=side, base_sides_tried=len(tried))
+            ctx.log(f"palm {side} of the object (tried {', '.join(t[0] for t in tried)})")
         points, normals, samples, allowed = ch.points, ch.normals, ch.samples, ch.sample_allowed
         eps, eps_pyr = ch.epsilon, ch.epsilon_pyramid
         metrics.update(evaluations=ch.evaluations, starts=len(ch.start_scores),
                        start_score_spread=float(np.ptp(ch.start_scores)))
         ctx.log(f"{len(points)} contacts, epsilon {eps:.4f} ({ch.evaluations} evaluations)")
     else:
+        grasp = Grasp.from_task(task, shape, int(params["edges"]), path)
         points = np.asarray(task["contacts"], dtype=float).reshape(-1, 3)
-        normals = shape.project(points)[1]
-        normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+        normals = _unit(shape.project(points)[1])
         samples, sample_normals = surface_samples(shape, int(budget["samples"]))
         allowed = limits.allowed(grasp, samples, sample_normals)
+    # the palm every later stage places the hand at (stages.nodes), chosen or given
+    ctx.write_json("base.json", {"source": metrics["base_source"],
+                                 "side": metrics.get("base_side", "given"),
+                                 "base": task["base"]})
     pw, nw = grasp.world(points, normals)
     if not auto:
         eps = grasp.exact_epsilon(pw, nw, tol=float(params["exact_tol"]))
@@ -84,4 +113,29 @@ def run(ctx: Any) -> dict[str, Any]:
                    contacts_allowed=allowed_n,
                    samples=len(samples), samples_allowed=int(allowed.sum()),
                    seconds=time.perf_counter() - t0, status="ok", converged=True)
+    refusal = without_closure(task, metrics, limits)
+    if refusal:
+        metrics["status"] = "failed"
+        raise StageFailed(refusal, metrics)
     return metrics
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def without_closure(task: dict, metrics: dict, limits: Limits) -> str | None:
+    """The sentence that refuses a grasp without force closure where gravity acts and
+    nothing else (a table) holds the object: no plan could keep it in the hand, so nothing
+    downstream is tried. None where the grasp may go on."""
+    if metrics["force_closure"] or not task.get("gravity", True) or task.get("table"):
+        return None
+    head = (f"no force closure (epsilon 0) with {metrics['n_contacts']} contacts, and gravity "
+            "acts with no table under the object: ")
+    if metrics["source"] == "auto":
+        return head + ("no grasp within the limits resists every wrench; widen them: place "
+                       "the palm where it faces more of the object (task.base) or allow "
+                       "steeper approaches (stage.contacts.approach_deg, now "
+                       f"{limits.approach_deg:g})")
+    return head + ("give contacts that surround the object (task.contacts) or let the stage "
+                   "choose them (task.contacts: auto)")

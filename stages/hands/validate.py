@@ -131,6 +131,11 @@ def check_hand(cfg: DictConfig) -> None:
             raise ConfigError("hand.design", "the folder of a shared hand's design (with "
                               "design.json, as python -m pipeline multitask=... writes it)",
                               hand.get("design"))
+    if kind != "designed" and cfg.task.get("base") == "auto":
+        # a hand that exists (or one designed for several tasks) is placed by the task: the
+        # contacts stage's placement is for the hand it designs
+        raise ConfigError("task.base", f"a {kind} hand is placed by the task: give task.base as "
+                          "{pos: [x, y, z], rpy_deg: [r, p, y], radius: r}", "auto")
     if kind != "reference":
         return
     if hand.get("builder") == "dh":

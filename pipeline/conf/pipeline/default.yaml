@@ -21,7 +21,8 @@ stages:
   synthesis:
     _target_: stages.synthesis.run
     enabled: ${eq:${hand.kind},designed}
-    needs: [floating]
+    # contacts: the palm placement it chose (task.base: auto)
+    needs: [floating, contacts]
     reads: [task, object, stage.synthesis, profile.synthesis, seed]
     summary: [joints_total, tracking_max, penetration_max, controllability_max]
   reference_hand:

@@ -7,6 +7,7 @@ defaults:
 
 task:
   name: ball_rotate
+  base: {pos: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0], radius: 0.05}
   description: rotate a 0.11 m ball 0.6 rad (34.38 degrees) about z (004's rotation step)
   start: {pos: [0.0, 0.0, 0.12], rpy_deg: [0.0, 0.0, 0.0]}
   motion:

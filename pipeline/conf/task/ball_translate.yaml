@@ -6,6 +6,7 @@ defaults:
 
 task:
   name: ball_translate
+  base: {pos: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0], radius: 0.05}
   description: translate a 0.11 m ball 0.06 m along y (004's translation step)
   start: {pos: [0.0, 0.0, 0.12], rpy_deg: [0.0, 0.0, 0.0]}
   motion:

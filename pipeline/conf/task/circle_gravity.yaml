@@ -5,6 +5,7 @@ defaults:
 
 task:
   name: circle_gravity
+  base: {pos: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0], radius: 0.05}
   description: move a box once round a circle of 30 mm radius in the horizontal plane, with gravity
   gravity: true
   start: {pos: [0.0, 0.0, 0.12], rpy_deg: [0.0, 0.0, 0.0]}

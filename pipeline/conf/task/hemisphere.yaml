@@ -5,6 +5,7 @@ defaults:
 
 task:
   name: hemisphere
+  base: {pos: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0], radius: 0.05}
   description: sweep a box over a 30 mm hemisphere (down to 30 degrees elevation, 180 degrees round)
   gravity: true
   start: {pos: [0.0, 0.0, 0.12], rpy_deg: [0.0, 0.0, 0.0]}

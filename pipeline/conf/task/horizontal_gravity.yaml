@@ -5,6 +5,7 @@ defaults:
 
 task:
   name: horizontal_gravity
+  base: {pos: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0], radius: 0.05}
   description: translate a box 40 mm along x and back, with gravity
   gravity: true
   start: {pos: [0.0, 0.0, 0.12], rpy_deg: [0.0, 0.0, 0.0]}

@@ -10,6 +10,7 @@ defaults:
 
 task:
   name: impedance_translation_step
+  base: {pos: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0], radius: 0.05}
   description: hold the 0.11 m ball on the DLR Hand II; a translation step of 0.06 m along y at 10 ms
   start: {pos: [0.0, 0.0, 0.12], rpy_deg: [0.0, 0.0, 0.0]}
   motion:

@@ -5,6 +5,7 @@ defaults:
 
 task:
   name: rotate_bow_out
+  base: {pos: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0], radius: 0.05}
   description: rotate a cylinder 90 degrees about an x axis 50 mm to its side (it swings up and out)
   start: {pos: [0.0, 0.0, 0.12], rpy_deg: [0.0, 0.0, 0.0]}
   motion:

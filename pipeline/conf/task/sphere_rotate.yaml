@@ -5,6 +5,7 @@ defaults:
 
 task:
   name: sphere_rotate
+  base: {pos: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0], radius: 0.05}
   description: rotate a 40 mm sphere 90 degrees about z
   start: {pos: [0.0, 0.0, 0.12], rpy_deg: [0.0, 0.0, 0.0]}
   motion:

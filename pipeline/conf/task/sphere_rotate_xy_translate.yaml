@@ -5,6 +5,7 @@ defaults:
 
 task:
   name: sphere_rotate_xy_translate
+  base: {pos: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0], radius: 0.05}
   description: rotate a sphere 90 degrees about z, then translate it 30 mm along x and 30 mm along y
   start: {pos: [0.0, 0.0, 0.12], rpy_deg: [0.0, 0.0, 0.0]}
   motion:

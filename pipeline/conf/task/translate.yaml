@@ -5,6 +5,7 @@ defaults:
 
 task:
   name: translate
+  base: {pos: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0], radius: 0.05}
   description: translate a box 50 mm along x
   start: {pos: [0.0, 0.0, 0.12], rpy_deg: [0.0, 0.0, 0.0]}
   motion:
