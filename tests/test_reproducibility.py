@@ -56,6 +56,12 @@ def run(outputs: Path, env: dict[str, str], workers: int, order: str,
     return json.loads(results.read_text())
 
 
+def verdicts(result: dict) -> dict[str, tuple[str, str, str]]:
+    """Each stage's outcome (a stage served from the cache is the one computed before)."""
+    return {n: ("ok" if r["state"] in ("computed", "cached") else r["state"], r["status"],
+                r["reason"]) for n, r in result["records"].items()}
+
+
 def entries(result: dict) -> dict[str, Path]:
     manifest = json.loads((Path(result["run_dir"]) / "manifest.json").read_text())
     return {n: Path(s["path"]) for n, s in manifest["stages"].items() if s.get("path")}
@@ -98,7 +104,7 @@ def test_where_the_pins_hold_every_artifact_is_bit_identical(variant, reference,
     for task in TASKS:
         ref, got = reference[task], other[task]
         assert got["numerics"]["reproducible"], got["numerics"]
-        assert got["records"] == ref["records"]
+        assert verdicts(got) == verdicts(ref)
         mine, theirs = entries(ref), entries(got)
         assert sorted(mine) == sorted(theirs) and len(mine) >= 7
         for stage in mine:
