@@ -30,7 +30,11 @@ def test_catalogue_is_complete():
                 "sphere_rotate_xy_translate", "pencil_pickup", "sphere_translate",
                 "egg_rotate", "ball_rotate", "ball_translate",
                 # Wimböck et al.'s experiments on the DLR Hand II
-                "impedance_rotation_step", "impedance_translation_step"}
+                "impedance_rotation_step", "impedance_translation_step",
+                # kinds the papers lack, written as a user would
+                "box_push", "box_tip_edge", "capsule_flip", "cylinder_flip", "cone_lift_turn",
+                "pebble_shift_turn", "heavy_box_translate", "light_sphere_rotate",
+                "cylinder_twist_side", "box_lift_from_above"}
     assert set(TASKS) == expected
 
 
@@ -49,7 +53,10 @@ def test_every_task_composes_and_expands(name):
     turn = so3.quatdist(path.quat[:-1], path.quat[1:])
     assert step.max() <= 1.05 * np.linalg.norm(path.velocity(), axis=1).max() * dt + 1e-12
     assert turn.max() <= 1.05 * np.linalg.norm(path.angular_velocity(), axis=1).max() * dt + 1e-9
-    # the initial contacts lie on the surface
+    # the initial contacts lie on the surface (chosen ones: tests/test_contacts.py)
+    if c["task"]["contacts"] == "auto":
+        assert 2 <= c["task"]["n_contacts"] <= 8
+        return
     d = model.shape.signed_distance(np.asarray(c["task"]["contacts"], dtype=float))
     assert np.abs(d).max() <= 1e-3
 
