@@ -64,16 +64,27 @@ def mode(environ: MutableMapping[str, str] | None = None) -> str:
 
 
 @lru_cache(maxsize=1)
-def cpu_flags() -> frozenset[str]:
-    """The CPU's feature flags as Linux lists them (empty where /proc/cpuinfo is absent)."""
+def _cpuinfo() -> tuple[frozenset[str], str]:
+    """The CPU's feature flags and model name as Linux lists them (empty where
+    /proc/cpuinfo is absent); read once per process."""
+    flags: frozenset[str] = frozenset()
+    model = ""
     try:
         with open("/proc/cpuinfo", encoding="ascii", errors="replace") as f:
             for line in f:
-                if line.startswith("flags"):
-                    return frozenset(line.partition(":")[2].split())
+                if line.startswith("flags") and not flags:
+                    flags = frozenset(line.partition(":")[2].split())
+                elif line.startswith("model name") and not model:
+                    model = line.partition(":")[2].strip()
+                if flags and model:
+                    break
     except OSError:
         pass
-    return frozenset()
+    return flags, model
+
+
+def cpu_flags() -> frozenset[str]:
+    return _cpuinfo()[0]
 
 
 def numpy_above_avx2() -> tuple[str, ...]:
@@ -201,14 +212,7 @@ def key() -> dict[str, Any]:
 
 def machine() -> dict[str, Any]:
     """The machine itself, for the record (meta.json, baselines): not part of any key."""
-    flags = cpu_flags()
-    model = ""
-    try:
-        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as f:
-            model = next((ln.partition(":")[2].strip() for ln in f
-                          if ln.startswith("model name")), "")
-    except OSError:
-        pass
+    flags, model = _cpuinfo()
     wanted = ("avx", "avx2", "fma", "avx512f", "avx512_bf16", "avx512_fp16", "amx_tile")
     return {"cpu": model or platform.processor(), "arch": platform.machine(),
             "cores": os.cpu_count(), "cpu_flags": [f for f in wanted if f in flags],
