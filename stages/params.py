@@ -68,9 +68,24 @@ class MotionParams:
 
 
 @dataclass
+class FloatingRecovery:
+    """One more attempt at a floating plan that fell short, from the initial guess again."""
+    #: named in metrics.json (``recovery``) and the report when its plan is the one kept
+    name: str = spec()
+    #: the continuation schedule of this attempt (null: the stage's own)
+    schedule: Optional[List[ScheduleStep]] = None
+    #: factors on the stage's term weights for this attempt
+    weight_factors: Dict[str, float] = _weights()
+    #: added to the run's seed: another noise stream between continuation steps
+    seed_offset: int = spec(0, ge=0)
+
+
+@dataclass
 class FloatingParams:
     weights: Dict[str, float] = _weights()
     schedule: List[ScheduleStep] = spec([], min_items=1)
+    #: tried in order when the plan falls short; the first valid plan is kept
+    recoveries: List[FloatingRecovery] = spec([])
     alpha: float = spec(gt=0.0)
     eta: float = spec(gt=0.0)
     eps_f: float = spec(gt=0.0)
@@ -382,9 +397,15 @@ def check_params(cfg: DictConfig) -> None:
     check_node(ProfileParams, profile or {}, "profile")
     for name, known in WEIGHT_NAMES.items():
         # a weight no term reads would leave the term it was meant for switched off
-        for term in ((stage or {}).get(name) or {}).get("weights") or {}:
+        node = (stage or {}).get(name) or {}
+        for term in node.get("weights") or {}:
             if term not in known:
                 raise unknown_key(f"stage.{name}.weights.{term}", term, known)
+        for i, rec in enumerate(node.get("recoveries") or []):
+            for term in (rec or {}).get("weight_factors") or {}:
+                if term not in known:
+                    raise unknown_key(f"stage.{name}.recoveries[{i}].weight_factors.{term}",
+                                      term, known)
     syn = (stage or {}).get("synthesis") or {}
     if "start_joints" in syn and syn["max_joints"] < syn["start_joints"]:
         from pipeline.errors import ConfigError

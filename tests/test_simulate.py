@@ -182,6 +182,54 @@ def test_every_catalogue_scene_compiles_with_its_object_table_and_gravity():
         assert mujoco.MjModel.from_xml_string(spec.to_xml()).nu == hand.nq, task
 
 
+@pytest.mark.parametrize("table_mu,object_mu", [(0.3, 1.0), (0.6, 0.4)])
+def test_a_table_contact_slides_with_the_tables_friction(table_mu, object_mu):
+    """Floating and whole-hand plans put the table's mu on its contacts; so does the scene,
+    whichever of the two geoms has the larger friction: a box pushed sideways on the table
+    slides with kinetic friction table_mu * weight, opposing the slide."""
+    from stages.geometry.shapes import Box
+
+    hand = three_finger_hand()
+    half, mass = np.array([0.03, 0.03, 0.005]), 0.2  # a flat box: it hardly pitches
+    table = {"height": 0.0, "mu": table_mu}
+    spec = build_scene(hand, np.array([0.0, 0.0, -0.5]), so3.identity(), Box(half), mass,
+                       mass / 3 * np.diag(half @ half - half**2), object_mu,
+                       np.array([0.0, 0.0, -9.81]), table, np.array([0.0, 0.0, half[2]]),
+                       so3.identity(), SETTINGS)
+    scene = Scene.compile(spec, hand)
+    m, d = scene.model, scene.data
+    m.eq_active0[:] = 0
+    d.eq_active[:] = 0  # the object free on the table, the hand far below it
+    mujoco.mj_forward(m, d)
+    for _ in range(500):  # settle
+        mujoco.mj_step(m, d)
+    dof = scene.object_dof
+    d.qvel[dof] = 0.5  # slide along +x
+    friction, speeds = [], []
+    for _ in range(100):
+        mujoco.mj_step(m, d)
+        f = np.zeros(3)
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if {c.geom1, c.geom2} == {scene.object_geom, scene.table_geom}:
+                assert c.friction[0] == pytest.approx(table_mu)
+                w = np.zeros(6)
+                mujoco.mj_contactForce(m, d, i, w)
+                frame = c.frame.reshape(3, 3)  # rows: normal, then the two tangents
+                sign = 1.0 if c.geom2 == scene.object_geom else -1.0
+                f += sign * frame.T @ w[:3]  # the force on the object, world axes
+        friction.append(f)
+        speeds.append(d.qvel[dof])
+    friction, speeds = np.array(friction), np.array(speeds)
+    sliding = np.flatnonzero(speeds > 0.05)
+    assert len(sliding) >= 10
+    # impulses over the slide (single steps of a box's four corner contacts chatter, and
+    # it rocks on them a little): its friction is on the cone's edge, opposing the slide
+    fx, fz = friction[sliding, 0].sum(), friction[sliding, 2].sum()
+    assert fz > 0
+    assert -fx / fz == pytest.approx(table_mu, rel=0.02)
+
+
 def test_outcome_judges_a_run_against_the_plan():
     t = np.linspace(0.0, 1.0, 11)
     p = np.c_[0.01 * t, np.zeros((11, 2))]

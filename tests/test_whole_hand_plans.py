@@ -111,6 +111,11 @@ def test_whole_hand_plan_is_valid(catalogue_outputs, task, hand):
                     assert col.query(A.geom, TA, B.geom,
                                      col.transform(B.R, B.p)).penetration <= 1e-3
     assert metrics["valid"] is True and metrics["status"] == "ok"
+    # the recovery named is the one taken: the second start exactly when it was used
+    assert (metrics["start"] == "keyframe_branch") == metrics["recovery"].startswith(
+        "keyframe_branch")
+    assert set(metrics["recovery"].split(", ")) <= {"none", "keyframe_branch",
+                                                   "without_stall_rule"}
     assert metrics["slip_object_total"] >= 0 and metrics["slip_finger_total"] >= 0
     assert_executable(Path(rec.path), a, meta, cfg)
 

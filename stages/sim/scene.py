@@ -149,10 +149,13 @@ def build_scene(hand: Hand, base_p: np.ndarray, base_q: np.ndarray, shape: Any, 
                       solref=list(settings.solref))
     if table is not None:
         h = float(table["height"])
+        # MuJoCo gives a contact the larger friction of its two geoms unless one has the
+        # higher priority: the table's, so that its contacts slide with the table's mu, as the
+        # floating and whole-hand plans assume, not with the object's
         spec.worldbody.add_geom(name=TABLE, type=mujoco.mjtGeom.mjGEOM_BOX,
                                 size=[0.5, 0.5, TABLE_THICKNESS / 2],
                                 pos=[0.0, 0.0, h - TABLE_THICKNESS / 2],
-                                friction=[float(table["mu"]), 0.0, 0.0],
+                                friction=[float(table["mu"]), 0.0, 0.0], priority=1,
                                 rgba=[0.6, 0.6, 0.6, 1.0])
     return spec
 

@@ -86,10 +86,11 @@ def run(ctx: Any) -> dict[str, Any]:
     bar = Iterations(ctx.log, bar=ctx.progress, every=25)
 
     def plan_from(x0: np.ndarray, label: str) -> tuple:
-        """(solve result, *finish's): the plan solved from x0 and checked."""
+        """(solve result, *finish's, recoveries used): the plan solved from x0 and checked."""
         res = solve(model, x0, params, its, progress=lambda _, *a: bar.update(label, *a))
         out = finish(model, fm, res.x, goals)
         ok = out[5]
+        used: list[str] = []
         if not ok and res.status == "stalled" and res.iterations < its:
             # stalled short of a valid plan: the rest of the budget, without the stall rule
             more = solve(model, res.x,
@@ -100,12 +101,13 @@ def run(ctx: Any) -> dict[str, Any]:
             res = replace(more, iterations=res.iterations + more.iterations,
                           history=res.history + more.history[1:])
             out = finish(model, fm, res.x, goals)
-        return (res, *out)
+            used.append("without_stall_rule")
+        return (res, *out, used)
 
     seed = int(ctx.cfg.seed)
     start = "frontal"
     x0 = model.join(*initial_q(model, xf, keys["keyframe_index"], keys["q"], seed))
-    res, post, x, s, figures, series, ok, why = plan_from(x0, "whole hand")
+    res, post, x, s, figures, series, ok, why, used = plan_from(x0, "whole hand")
     if not ok and any(f.dof > 3 for f in hand.fingers):
         # a redundant finger started at another point of its self-motion than the design's,
         # unchecked against the other fingers; the second start keeps every keyframe branch
@@ -114,8 +116,9 @@ def run(ctx: Any) -> dict[str, Any]:
         if not np.array_equal(x1, x0):
             second = plan_from(x1, "whole hand, second start")
             if second[6]:  # its verdict
-                res, post, x, s, figures, series, ok, why = second
+                res, post, x, s, figures, series, ok, why, more = second
                 start = "keyframe_branch"
+                used = ["keyframe_branch", *more]
     bar.close()
     fs = s.floating
     _, q, u = model.split(x)
@@ -151,6 +154,8 @@ def run(ctx: Any) -> dict[str, Any]:
     metrics: dict[str, Any] = {
         "iterations": res.iterations, "solver_status": res.status, "cost": float(res.cost),
         "start": start,
+        # what the plan kept took after the first solve fell short ("none": nothing more)
+        "recovery": ", ".join(used) or "none",
         "frames": fm.T, "contacts": fm.N, "joints_total": hand.nq,
         "infeasible_frames": len(post.infeasible_frames), **figures,
         "seconds": time.perf_counter() - t0,

@@ -25,6 +25,32 @@ floating:
     - {physics: 0.01, iterations: 30, noise: 0.0}
     - {physics: 0.1, iterations: 30, noise: 1.0e-3}
     - {physics: 1.0, iterations: 60, noise: 1.0e-3}
+  # a plan that falls short (a frame that cannot be balanced, contacts that race over the
+  # surface) is solved again from the initial guess, in this order, until one holds; the
+  # plan kept names its recovery (metrics.json `recovery`, "none" for the first attempt)
+  recoveries:
+    # the physics raised in five steps rather than three: contacts follow the motion
+    # gradually instead of jumping where the full momentum balance first pulls them
+    - name: gentle_continuation
+      schedule:
+        - {physics: 0.01, iterations: 30, noise: 0.0}
+        - {physics: 0.03, iterations: 30, noise: 1.0e-3}
+        - {physics: 0.1, iterations: 30, noise: 1.0e-3}
+        - {physics: 0.3, iterations: 30, noise: 1.0e-3}
+        - {physics: 1.0, iterations: 60, noise: 1.0e-3}
+    # contacts held ten times harder to a walking pace over the surface, then a hundred times:
+    # nearly fixed on the object, the fingertips carry it round with forces solved exactly
+    - name: slow_contacts
+      weight_factors: {contactVelocity: 10.0}
+    - name: held_contacts
+      weight_factors: {contactVelocity: 100.0}
+    # another noise stream between the continuation steps, three times longer at full physics
+    - name: reseeded_longer
+      seed_offset: 1
+      schedule:
+        - {physics: 0.01, iterations: 30, noise: 0.0}
+        - {physics: 0.1, iterations: 30, noise: 1.0e-2}
+        - {physics: 1.0, iterations: 180, noise: 1.0e-2}
   # friction-cone sharpening alpha, c regulariser in square roots, |f_t| smoothing; alpha and
   # eps_f are per unit of the task's force scale (the weight, or the peak inertial load)
   alpha: 20.0
