@@ -300,6 +300,62 @@ def test_the_object_is_held_while_the_grasp_settles_then_released():
     assert CENTRE[2] - sim["object_pos"][-1, 2] > 0.02
 
 
+def test_a_falling_object_stops_the_run_and_is_reported_dropped():
+    """Released from limp fingers it falls: the run stops once it passes the speed bound
+    (not metres later), and the outcome says dropped, falling, near where it left the plan."""
+    from stages.sim.loop import SPEED_MAX
+
+    scene, q, _ = held_scene()
+    zero = np.zeros_like(q)
+    t = np.array([0.0, 3.0])
+    ctl = Track(Plan(t, np.stack([q, q])), Plan(t, np.stack([zero, zero])), kp=zero, kd=zero,
+                inertia=zero)
+    sim = simulate(scene, ctl, 3.0, record_every=10, settle=0.1)
+    assert sim["t"][-1] < 0.5  # stopped, not three seconds of free fall
+    assert float(sim["stop_time"]) == pytest.approx(sim["t"][-1])
+    assert "object at" in str(sim["stop_reason"])
+    plan_p = np.stack([CENTRE, CENTRE])
+    res = outcome(sim, t, plan_p, np.stack([so3.identity()] * 2), np.ones(len(q)))
+    assert res["stopped"] and res["dropped"] and not res["blow_up"] and not res["success"]
+    assert res["cause"].startswith("dropped") and "run stopped" in res["cause"]
+    # a fall to SPEED_MAX covers v^2 / 2g; the object ends within 0.1 m of the plan
+    assert res["position_error_max"] < 0.1
+    assert res["position_error_max"] >= 0.8 * SPEED_MAX**2 / (2 * 9.81)
+
+
+def test_a_blow_up_in_the_grasp_stops_the_run_and_names_it():
+    """A spin no hand could give (a kick of 200 rad/s to the held sphere) stops the run at
+    once: the outcome is a blow-up, not a slip measured after the fact."""
+    scene, q, tau = held_scene()
+    t = np.array([0.0, 1.0])
+    ctl = Track(Plan(t, np.stack([q, q])), Plan(t, np.stack([tau, tau])),
+                kp=np.full(len(q), 3.0), kd=np.full(len(q), 0.05), inertia=np.zeros(len(q)))
+    kicked = []
+
+    def kick(time: float, sc: Scene) -> np.ndarray:
+        if time > 0.1 and not kicked:
+            sc.data.qvel[sc.object_dof + 3:sc.object_dof + 6] = [0.0, 0.0, 200.0]
+            kicked.append(time)
+        return ctl(time, sc)
+
+    sim = simulate(scene, kick, 1.0, record_every=10, settle=0.1)
+    assert kicked and sim["t"][-1] == pytest.approx(kicked[0], abs=2e-3)
+    assert "turning at" in str(sim["stop_reason"])
+    res = outcome(sim, t, np.stack([CENTRE, CENTRE]), np.stack([so3.identity()] * 2),
+                  np.ones(len(q)))
+    assert res["blow_up"] and not res["success"]
+    assert res["cause"].startswith("blow-up at")
+
+
+def test_a_quiet_run_is_not_stopped():
+    scene, q, tau = held_scene()
+    t = np.array([0.0, 0.3])
+    ctl = Track(Plan(t, np.stack([q, q])), Plan(t, np.stack([tau, tau])),
+                kp=np.full(len(q), 3.0), kd=np.full(len(q), 0.05), inertia=np.zeros(len(q)))
+    sim = simulate(scene, ctl, 0.3, record_every=10, settle=0.1)
+    assert "stop_reason" not in sim and sim["t"][-1] == pytest.approx(0.3)
+
+
 @pytest.mark.parametrize("hand_name", ["dlr2", "karlsruhe"])
 def test_the_scene_drives_the_hand_with_the_exported_hands_actuators(hand_name):
     """hand.xml and the simulation's scene share their actuators (stages.hands.export)."""

@@ -22,6 +22,10 @@ DROP_TIME, DROP_DEPTH = 0.1, 20e-3
 CONTACT_FORCE_MIN = 1e-3
 #: a drive counts as saturated at this fraction of its torque limit
 SATURATION = 0.999
+#: a blow-up stops the run: the object faster than this (m/s; the catalogue's plans move it
+#: at under 0.2 m/s, a fall from the hand reaches it within 0.1 s), or any joint or the
+#: object turning faster than this (rad/s), or MuJoCo meeting an unstable acceleration
+SPEED_MAX, SPIN_MAX = 1.0, 50.0
 
 
 @dataclass
@@ -66,9 +70,19 @@ def simulate(scene: Scene, controller: Callable[[float, Scene], np.ndarray], dur
     steps = int(round(duration / m.opt.timestep))
     rec = Record()
     mujoco.mj_forward(m, d)
+    lin = slice(scene.object_dof, scene.object_dof + 3)
+    spin = np.ones(m.nv, dtype=bool)
+    spin[lin] = False
+    bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+    warned = int(d.warning[bad_qacc].number)
+    stop: tuple[float, str] | None = None
     for k in range(steps + 1):
         tau = np.clip(controller(float(d.time) - t_release, scene), -tau_max, tau_max)
-        if k % record_every == 0 or k == steps:
+        if stop is None and k > 0:
+            stop = blow_up(d.qvel, lin, spin, int(d.warning[bad_qacc].number) > warned)
+            if stop is not None:
+                stop = (float(d.time) - t_release, stop[1])
+        if k % record_every == 0 or k == steps or stop is not None:
             q, qd = scene.hand_q()
             p, quat = scene.object_pose()
             rec.t.append(float(d.time) - t_release)
@@ -82,11 +96,28 @@ def simulate(scene: Scene, controller: Callable[[float, Scene], np.ndarray], dur
                                             default=0.0))
             for key, v in getattr(controller, "last", {}).items():
                 rec.controller.setdefault(key, []).append(np.array(v, dtype=float))
-        if k == steps:
+        if k == steps or stop is not None:
             break
         d.ctrl[scene.actuators] = tau
         mujoco.mj_step(m, d)
-    return rec.arrays()
+    out = rec.arrays()
+    if stop is not None:
+        out["stop_time"], out["stop_reason"] = np.array(stop[0]), np.array(stop[1])
+    return out
+
+
+def blow_up(qvel: np.ndarray, lin: slice, spin: np.ndarray, unstable: bool
+            ) -> tuple[float, str] | None:
+    """(0, what) when the state is beyond the bounds of a physical run, None otherwise."""
+    if unstable or not np.all(np.isfinite(qvel)):
+        return 0.0, "MuJoCo met an unstable acceleration"
+    v = float(np.linalg.norm(qvel[lin]))
+    if v > SPEED_MAX:
+        return 0.0, f"object at {v:.2f} m/s (beyond {SPEED_MAX:g} m/s)"
+    w = float(np.abs(qvel[spin]).max(initial=0.0))
+    if w > SPIN_MAX:
+        return 0.0, f"a joint or the object turning at {w:.0f} rad/s (beyond {SPIN_MAX:g} rad/s)"
+    return None
 
 
 def outcome(sim: dict[str, np.ndarray], plan_t: np.ndarray, plan_pos: np.ndarray,
@@ -115,7 +146,10 @@ def outcome(sim: dict[str, np.ndarray], plan_t: np.ndarray, plan_pos: np.ndarray
         gap = 0.0 if on else gap + h
         longest = max(longest, gap)
     below = float(np.max(ref_p[:, 2] - sim["object_pos"][:, 2], initial=0.0))
-    dropped = bool(longest > DROP_TIME or below > DROP_DEPTH)
+    stopped = "stop_reason" in sim
+    # a run stopped with no finger on the object at its end: the object was falling
+    falling = stopped and not bool(touching[-1])
+    dropped = bool(longest > DROP_TIME or below > DROP_DEPTH or falling)
     sat = np.abs(sim["tau"]) >= SATURATION * tau_max[None]
     out = {
         "position_error_max": float(pos_err.max()),
@@ -128,8 +162,12 @@ def outcome(sim: dict[str, np.ndarray], plan_t: np.ndarray, plan_pos: np.ndarray
         "torque_saturated_fraction": float(sat.any(axis=1).mean()),
         "torque_ratio_max": float((np.abs(sim["tau"]) / tau_max[None]).max()),
         "hand_penetration_max": float(sim["hand_penetration"].max(initial=0.0)),
+        "stopped": stopped,
+        "blow_up": bool(stopped and not falling),
     }
-    ok = (out["position_error_final"] <= FINAL_POS_TOL
+    if stopped:
+        out.update(stop_time=float(sim["stop_time"]), stop_reason=str(sim["stop_reason"]))
+    ok = (not stopped and out["position_error_final"] <= FINAL_POS_TOL
           and out["orientation_error_final_deg"] <= FINAL_ROT_TOL_DEG
           and out["position_error_max"] <= MAX_POS_TOL
           and out["orientation_error_max_deg"] <= MAX_ROT_TOL_DEG and not dropped)
@@ -140,9 +178,13 @@ def outcome(sim: dict[str, np.ndarray], plan_t: np.ndarray, plan_pos: np.ndarray
 
 def cause(out: dict[str, Any]) -> str:
     """The likeliest reason a run failed, from its figures."""
+    if out.get("blow_up"):
+        return f"blow-up at {out['stop_time']:.3f} s: {out['stop_reason']}; run stopped"
     if out["dropped"]:
+        fell = (f"; falling, {out['stop_reason']}, run stopped at {out['stop_time']:.3f} s"
+                if out.get("stopped") else "")
         return (f"dropped (no finger on the object for {out['no_contact_longest']:.2f} s, "
-                f"{out['below_plan_max'] * 1e3:.1f} mm below the plan)")
+                f"{out['below_plan_max'] * 1e3:.1f} mm below the plan{fell})")
     if out["torque_saturated_fraction"] > 0.05:
         return (f"torque saturation ({out['torque_saturated_fraction'] * 100:.0f} % of the "
                 f"run)")

@@ -18,7 +18,7 @@ from stages.sim.perturb import AXES, Perturbation, draw
 #: the two streams of a robustness seed
 HELD_OUT, TRAINING = 0, 1
 #: a failed run's cause, by the first words of its line (stages.sim.loop.cause)
-CAUSES = ("dropped", "torque saturation", "finger collision", "slip", "other")
+CAUSES = ("blow-up", "dropped", "torque saturation", "finger collision", "slip", "other")
 #: a run's error over the success bar counts at most this much towards the cost
 ERROR_CAP = 2.0
 
@@ -90,5 +90,6 @@ def summary(outs: Sequence[Mapping[str, Any]], prefix: str = "") -> dict[str, An
             out[f"{name}_p{q}{unit}"] = float(np.percentile(v, q, method="higher"))
         out[f"{name}_max{unit}"] = float(v.max())
     causes = [cause_of(o["cause"]) for o in outs if not o["success"]]
-    out.update({f"failed_{c.replace(' ', '_')}": causes.count(c) for c in CAUSES})
+    out.update({f"failed_{c.replace(' ', '_').replace('-', '_')}": causes.count(c)
+                for c in CAUSES})
     return {f"{prefix}{k}": v for k, v in out.items()}

@@ -163,9 +163,9 @@ def stepped_outcome(ctl: ObjectImpedance, sim: dict[str, np.ndarray],
     res = outcome(sim, t, ref_p, ref_q, tau_max,
                   np.interp(t, plan["t"], hand_active.astype(float)) > 0.5)
     resp = step.report(sim, ctl.step, ctl.xi, np.concatenate([ctl.K_t, ctl.K_r]))
-    ok = not res["dropped"] and resp["final_error"] <= step.BAND
+    ok = not res["stopped"] and not res["dropped"] and resp["final_error"] <= step.BAND
     res.update({f"step_{k}": v for k, v in resp.items()}, success=bool(ok))
-    res["cause"] = "" if ok else (cause(res) if res["dropped"] else
+    res["cause"] = "" if ok else (cause(res) if res["dropped"] or res["stopped"] else
                                   f"the step settles {resp['final_error'] * 100:.1f} % off")
     return res
 
@@ -194,7 +194,7 @@ def execute(setup: Setup, p: Perturbation | None = None, record_every: int = 10
 #: the figures of a run that the robustness and refinement stages keep
 OUTCOME_KEYS = ("success", "position_error_max", "position_error_final",
                 "orientation_error_max_deg", "orientation_error_final_deg", "dropped",
-                "torque_saturated_fraction", "hand_penetration_max")
+                "torque_saturated_fraction", "hand_penetration_max", "blow_up")
 
 
 def run_trial(setup: Setup, p: Perturbation | None = None, record_every: int = 10
@@ -204,7 +204,7 @@ def run_trial(setup: Setup, p: Perturbation | None = None, record_every: int = 1
     try:
         res = execute(setup, p, record_every)[0]
     except StageFailed as err:
-        return {**{k: (False if k in ("success", "dropped") else float("nan"))
+        return {**{k: (False if k in ("success", "dropped", "blow_up") else float("nan"))
                    for k in OUTCOME_KEYS}, "cause": str(err)}
     out = {k: res[k] for k in OUTCOME_KEYS}
     out["cause"] = res["cause"]
