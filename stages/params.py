@@ -129,6 +129,11 @@ class SynthesisParams:
 class WholeHandParams:
     weights: Dict[str, float] = _weights()
     iterations: int = spec(ge=1)
+    #: the hand contacts' forces within this fraction of their friction cones, where a
+    #: frame can be balanced so (1: the full cones)
+    friction_margin: float = spec(1.0, gt=0.0, le=1.0)
+    #: and every active fingertip pressing with at least this normal force (N)
+    normal_min: float = spec(0.0, ge=0.0)
     #: collision samples between consecutive frames
     substeps: int = spec(ge=0, le=16)
     eps: float = spec(gt=0.0)

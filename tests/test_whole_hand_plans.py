@@ -131,7 +131,32 @@ def _check_designed(outputs: Path, task: str) -> tuple[str, str, list[float]]:
     a, meta, metrics, _ = load(Path(rec.path))
     assert_plan_physics(a, meta, make_shape(dict(cfg.object)))
     e = assert_executable(Path(rec.path), a, meta, cfg)
+    grip_from_arrays(a, meta, metrics, float(cfg.stage.whole_hand.friction_margin),
+                     float(cfg.stage.whole_hand.normal_min))
     return "valid", "", list(e["sliding_per_contact"])
+
+
+def grip_from_arrays(a: dict, meta: dict, metrics: dict, margin: float, normal_min: float
+                     ) -> int:
+    """The grip to spare, from the arrays alone: every frame the plan says keeps its margin
+    has each active fingertip force within margin * mu of its cone (|f_t| <= margin mu f_n)
+    and pressing with at least normal_min; the frames that do not are at most the ones the
+    plan reports short (and its sliding steps, whose friction is kinetic). Returns the
+    frames beyond the margin."""
+    hand = ~a["contact_is_environment"].astype(bool)
+    f = a["contact_force_world"][:, hand]
+    n = a["contact_normal_world"][:, hand]  # outward
+    act = a["contact_c"][:, hand] > 0.5
+    mu = np.asarray(meta["contact_mu"], float)[hand]
+    fn = -np.einsum("tja,tja->tj", f, n)
+    ft = np.linalg.norm(f + fn[..., None] * n, axis=-1)
+    beyond = act & (ft > margin * mu[None] * fn + 1e-9 * (1.0 + fn))
+    weak = act & (fn < normal_min - 1e-9)
+    frames = int((beyond | weak).any(axis=1).sum())
+    allowed = metrics["friction_margin_short_frames"] + metrics["finger_slides"]
+    assert frames <= allowed, (frames, metrics["friction_margin_short_frames"])
+    assert metrics["hand_friction_ratio_max"] <= 1.0 + 1e-6
+    return frames
 
 
 def test_every_designed_hand_plan_is_executable(catalogue_outputs):

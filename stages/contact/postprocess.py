@@ -20,10 +20,11 @@ The programme is built once with parameters (DPP), so each frame only re-solves.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from stages.contact.bars import BALANCE_REL
 from stages.contact.bars import SURFACE_TOL  # contacts the force solve may use
 from stages.contact.problem import (FloatingModel, FloatingState, required_wrench,
                                     table_slip_velocity)
@@ -31,6 +32,9 @@ from stages.geometry import so3
 
 #: how far outside the surface a snapped contact point is put, along its own normal (m)
 SNAP_OFFSET = 1e-9
+#: a frame that cannot keep its friction margin widens its cones to the full one in this
+#: many steps, keeping the narrowest that balances it
+MARGIN_STEPS = 4
 #: weight of the L1 penalty on the Newton-Euler residual (exact once above the multipliers)
 PENALTY = 1e4
 #: a table contact whose material point moves faster than this slides (m/s): far above the
@@ -46,19 +50,26 @@ class PostResult:
     residual_force: np.ndarray  # (T,) norm of the force residual the conic solve left
     residual_torque: np.ndarray  # (T,)
     solver_status: list[str]
+    #: frames whose hand contacts could not be kept within the friction margin, or pressing
+    #: with the least normal force
+    margin_short_frames: list[int] = field(default_factory=list)
 
 
 class FrameForces:
     """The per-frame conic programme for N contacts, as a parametrised cvxpy problem."""
 
     def __init__(self, N: int, mu: np.ndarray, force_scale: float, length: float,
-                 second_cone: bool = False) -> None:
+                 second_cone: bool = False, margin: bool = False, n_joints: int = 0) -> None:
         """Torques enter divided by ``length`` (the object's size), so that the slack of the
         force and torque rows is in newtons alike. ``second_cone`` adds a second friction
-        cone per contact about another axis (a fingertip's normal beside the object's)."""
+        cone per contact about another axis (a fingertip's normal beside the object's).
+        ``margin`` adds, per contact, a narrower cone of the given fraction of mu (the grip
+        to spare a plan keeps), set per solve; with ``n_joints``, the joint torques that
+        balance the forces (a torque map G, tau = G vec(f)) within the drives' limits."""
         import cvxpy as cp
 
         self.N = N
+        self.mu = np.asarray(mu, dtype=float)
         self.length = float(length)
         self.f = cp.Variable((N, 3))
         self.s = cp.Variable(6)
@@ -88,6 +99,24 @@ class FrameForces:
                             <= float(mu[j]) * (self.axis2[j] @ fj) + big * self.sliding[j])
             cons.append(cp.norm(fj, "inf") <= big * self.active[j])
             cons.append(self.kinetic[j] @ fj == 0)
+        # the narrower cones: fraction * mu * axis as one parameter each (DPP)
+        self.narrow = [cp.Parameter(3) for _ in range(N)] if margin else []
+        self.narrow2 = [cp.Parameter(3) for _ in range(N)] if margin and second_cone else []
+        # and a least normal force per contact (force-scale units; 0 where none)
+        self.floor = cp.Parameter(N, nonneg=True) if margin else None
+        self.torque_map = cp.Parameter((n_joints, 3 * N)) if margin and n_joints else None
+        self.tau_max = cp.Parameter(n_joints, nonneg=True) if self.torque_map is not None \
+            else None
+        if self.torque_map is not None:
+            cons.append(cp.abs(self.torque_map @ cp.vec(self.f, order="C")) <= self.tau_max)
+        for j in range(N if margin else 0):
+            fj = self.f[j]
+            cons.append(self.axis[j] @ fj >= self.floor[j])
+            cons.append(cp.norm(self.tangent[j] @ fj) <= self.narrow[j] @ fj
+                        + big * self.sliding[j])
+            if second_cone:
+                cons.append(cp.norm(self.tangent2[j] @ fj) <= self.narrow2[j] @ fj
+                            + big * self.sliding[j])
         total = cp.sum(self.f, axis=0)
         moment = sum(self.arm[j] @ self.f[j] for j in range(N))
         cons.append(cp.hstack([total, moment / length]) + self.s == self.wrench)
@@ -98,8 +127,23 @@ class FrameForces:
         self.problem = cp.Problem(cp.Minimize(obj), cons)
 
     def solve(self, active, axis, tangent, arm, f_ref, wrench, axis2=None, tangent2=None,
-              kinetic=None):
+              kinetic=None, fraction=None, floor=None, torque_map=None, tau_max=None):
+        """``fraction`` (N,): each contact's narrower cone, as a fraction of its mu, and
+        ``floor`` (N,) its least normal force (N) (with ``margin`` only; 1 and 0 leave a
+        contact its full cone and no floor)."""
         import cvxpy as cp
+
+        if self.narrow:
+            frac = np.ones(self.N) if fraction is None else np.asarray(fraction, float)
+            least = np.zeros(self.N) if floor is None else np.asarray(floor, float)
+            self.floor.value = np.where(active, least, 0.0) / self.force_scale
+            if self.torque_map is not None:
+                self.torque_map.value = torque_map
+                self.tau_max.value = np.asarray(tau_max, float) / self.force_scale
+            for j in range(self.N):
+                self.narrow[j].value = frac[j] * self.mu[j] * axis[j]
+                if self.narrow2:
+                    self.narrow2[j].value = frac[j] * self.mu[j] * axis2[j]
 
         self.active.value = active.astype(float)
         slides = (np.zeros(self.N, dtype=bool) if kinetic is None
@@ -167,10 +211,19 @@ def kinetic_rows(model: FloatingModel, tangent: np.ndarray, axis: np.ndarray,
 
 def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torque: float,
                 c_keep: float = 0.05, fallback: bool = True,
-                second_axes: np.ndarray | None = None) -> PostResult:
+                second_axes: np.ndarray | None = None,
+                friction_margin: float | np.ndarray = 1.0,
+                normal_min: float = 0.0, torque_map: np.ndarray | None = None,
+                tau_max: np.ndarray | None = None) -> PostResult:
     """``fallback`` false keeps the snapped contact set in every frame (the whole-hand stage,
     whose lifted fingers are not at their plan points); ``second_axes`` (T, N, 3) are the
-    axes of a second friction cone each force must also lie in (the fingertips' normals)."""
+    axes of a second friction cone each force must also lie in (the fingertips' normals).
+    ``friction_margin`` below 1 (a number, or (T, N) per contact and frame): the hand
+    contacts' forces are kept within that fraction of their cones where the frame can be
+    balanced so; the frames where it cannot keep the full cones and are named in
+    ``margin_short_frames``. With the margin, every active hand contact presses with at
+    least ``normal_min`` (N) too, and, given ``torque_map`` (T, nq, 3N: the joint torques of
+    the forces on the object) and ``tau_max`` (nq,), the drives stay within their limits."""
     L = model.layout
     v = {k: a.copy() for k, a in L.split(x).items()}
     c = (v["c"] > 0.5).astype(float)
@@ -199,6 +252,19 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
     fscale = model.force_scale
     prog = FrameForces(model.N, model.mu, fscale, model.shape.bounding_radius(),
                        second_cone=second_axes is not None)
+    # the table's friction is the table's: a sliding contact's is kinetic, on its edge
+    fraction = np.where(model.is_env[None, :], 1.0,
+                        np.broadcast_to(np.asarray(friction_margin, float), (model.T, model.N)))
+    floor = np.where(model.is_env, 0.0, float(normal_min))
+    g = float(np.linalg.norm(model.gravity))
+    exact_f = BALANCE_REL * (model.mass * g if g > 0 else model.force_scale)
+    exact_t = exact_f * model.shape.bounding_radius()
+    narrow = None
+    if (fraction < 1.0).any():
+        narrow = FrameForces(model.N, model.mu, fscale, model.shape.bounding_radius(),
+                             second_cone=second_axes is not None, margin=True,
+                             n_joints=0 if torque_map is None else torque_map.shape[1])
+    margin_short: list[int] = []
     tangent2 = so3.tangent_basis(second_axes) if second_axes is not None else None
     slides, v_slide = sliding_table(model, state)
     kinetic = kinetic_rows(model, tangent, axis, slides, v_slide)
@@ -214,11 +280,40 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
             if (more & ~tries[-1]).any():
                 tries.append(more)
         best = None
+        seconds = ((second_axes[t], tangent2[t]) if second_axes is not None else (None, None))
+        kept = False
+        # the margin with the normal floor; failing that, the margin alone (a frame with two
+        # fingers on the object may have no squeeze that lifts both to the floor), then
+        # cones widened in steps towards the full one: as much grip as the frame allows
+        none = np.zeros_like(floor)
+        ladder = [(fraction[t], floor)] if floor.any() else []
+        ladder += [(fraction[t] + k / MARGIN_STEPS * (1.0 - fraction[t]), none)
+                   for k in range(MARGIN_STEPS)]
+        for step, (frac, least) in enumerate(ladder):
+            if narrow is None or not (fraction[t] < 1.0).any():
+                break
+            f, sl, status = narrow.solve(tries[0], axis[t], tangent[t], arms[t], f_opt[t],
+                                         wrench, *seconds, kinetic=kinetic[t],
+                                         fraction=frac, floor=least,
+                                         torque_map=None if torque_map is None
+                                         else torque_map[t], tau_max=tau_max)
+            # a grip to spare balances the frame exactly (DESIGN 11's bound), or is not had
+            if f is not None and (np.linalg.norm(sl[:3]) <= exact_f
+                                  and np.linalg.norm(sl[3:]) <= exact_t):
+                statuses.append(status)
+                f_new[t] = f
+                res_f[t], res_t[t] = np.linalg.norm(sl[:3]), np.linalg.norm(sl[3:])
+                kept = True
+                if step > 0:  # short of the floor, or of the margin
+                    margin_short.append(t)
+                break
+        if kept:
+            continue
+        if narrow is not None and (fraction[t] < 1.0).any():
+            margin_short.append(t)
         for active in tries:
             f, sl, status = prog.solve(active, axis[t], tangent[t], arms[t], f_opt[t], wrench,
-                                       *((second_axes[t], tangent2[t])
-                                         if second_axes is not None else (None, None)),
-                                       kinetic=kinetic[t])
+                                       *seconds, kinetic=kinetic[t])
             if f is None:
                 continue
             rf, rt = float(np.linalg.norm(sl[:3])), float(np.linalg.norm(sl[3:]))
@@ -242,4 +337,4 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
             infeasible.append(t)
     r = np.where((c > 0)[..., None], closest, v["r"])
     x2 = L.join(v["p"], v["delta"], f_new, r, c)
-    return PostResult(x2, infeasible, res_f, res_t, statuses)
+    return PostResult(x2, infeasible, res_f, res_t, statuses, margin_short)

@@ -88,6 +88,53 @@ def subframe_penetration(s: WholeHandState, samples: int = SUBFRAME_SAMPLES
     return {"penetration_max": float(worst), "penetration_at": at, "penetration_with": what}
 
 
+def slip_step(s: WholeHandState, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Hand contact j's slip over each step it is active at both ends: (frames t, the
+    object's normal at t, the tangential slip of the object's material point at the contact
+    over the fingertip's from t to t + 1), or None when it never is."""
+    m, fs = s.model, s.floating
+    ck = s.contacts[j]
+    act = fs.c[:, j] > 0.5
+    t = np.flatnonzero(act[1:] & act[:-1])
+    if not len(t):
+        return None
+    st = s.chains[ck.finger]
+    obj = (fs.p[t + 1] + np.einsum("tab,tb->ta", fs.Rm[t + 1], fs.r[t, j])) - fs.w[t, j]
+    fin_palm = st.tip[t + 1] + np.einsum("tab,tb->ta", st.R_tip[t + 1], ck.u[t])
+    fin = (fin_palm @ m.base_R.T + m.base_p) - ck.p[t]
+    n = np.einsum("tab,tb->ta", fs.Rm[t], fs.n_b[t, j])
+    slip = obj - fin
+    return t, n, slip - np.einsum("ta,ta->t", slip, n)[:, None] * n
+
+
+def grip(s: WholeHandState) -> dict[str, Any]:
+    """How much of its friction cone each active hand contact uses, |f_t| / (mu f_n), at
+    its worst over the plan and at the median frame's worst."""
+    m, fs = s.model, s.floating
+    Nh = m.Nh
+    n = np.einsum("tab,tjb->tja", fs.Rm[:, :, :], fs.n_b[:, :Nh])
+    f = fs.f[:, :Nh]
+    fn = -np.einsum("tja,tja->tj", f, n)
+    ft = np.linalg.norm(f + fn[..., None] * n, axis=-1)
+    act = (fs.c[:, :Nh] > 0.5) & (fn > 0)
+    ratio = np.where(act, ft / np.maximum(fs.model.mu[None, :Nh] * fn, 1e-300), 0.0)
+    per_frame = ratio.max(axis=1, initial=0.0)
+    return {"hand_friction_ratio_max": float(per_frame.max(initial=0.0)),
+            "hand_friction_ratio_median": float(np.median(per_frame)) if len(per_frame)
+            else 0.0}
+
+
+def sliding_steps(s: WholeHandState) -> np.ndarray:
+    """(T, N) whether each contact slides (more than SLIDE_STEP) from its frame to the next:
+    the hand contacts by slip_step; table contacts are the force solve's own concern."""
+    out = np.zeros((s.model.T, s.model.floating.N), dtype=bool)
+    for j in range(s.model.Nh):
+        step = slip_step(s, j)
+        if step is not None:
+            out[step[0], j] = np.linalg.norm(step[2], axis=1) > SLIDE_STEP
+    return out
+
+
 def contact_modes(s: WholeHandState, series: dict | None = None) -> dict[str, Any]:
     """Where the contacts lie on the fingertips, and how they move: per contact the rolling
     distance (its path over the object) and the true sliding distance (the object's material
@@ -96,7 +143,6 @@ def contact_modes(s: WholeHandState, series: dict | None = None) -> dict[str, An
     ``series`` dict, the cumulative rolling and sliding (T, N_h) go into it as well."""
     m = s.model
     fs = s.floating
-    Rb = m.base_R
     Nh = m.Nh
     act = fs.c[:, :Nh] > 0.5
     angle = np.zeros((m.T, Nh))
@@ -108,17 +154,10 @@ def contact_modes(s: WholeHandState, series: dict | None = None) -> dict[str, An
         nu = np.linalg.norm(ck.u, axis=1)
         angle[:, j] = np.degrees(np.arccos(np.clip(ck.u[:, 0] / np.maximum(nu, 1e-12),
                                                    -1.0, 1.0)))
-        both = act[1:, j] & act[:-1, j]
-        if not both.any():
+        step = slip_step(s, j)
+        if step is None:
             continue
-        t = np.flatnonzero(both)
-        st = s.chains[ck.finger]
-        obj = (fs.p[t + 1] + np.einsum("tab,tb->ta", fs.Rm[t + 1], fs.r[t, j])) - fs.w[t, j]
-        fin_palm = st.tip[t + 1] + np.einsum("tab,tb->ta", st.R_tip[t + 1], ck.u[t])
-        fin = (fin_palm @ Rb.T + m.base_p) - ck.p[t]
-        n = np.einsum("tab,tb->ta", fs.Rm[t], fs.n_b[t, j])
-        slip = obj - fin
-        slip_t = slip - np.einsum("ta,ta->t", slip, n)[:, None] * n
+        t, n, slip_t = step
         size = np.linalg.norm(slip_t, axis=1)
         path = np.linalg.norm(fs.r[t + 1, j] - fs.r[t, j], axis=1)
         sliding[j], rolling[j] = float(size.sum()), float(path.sum())

@@ -272,6 +272,20 @@ def tip_axes(model: WholeHandModel, x: np.ndarray) -> np.ndarray:
     return out
 
 
+def torque_map(s: WholeHandState) -> np.ndarray:
+    """(T, nq, 3N) G with tau = G vec(f): the joint torques that balance the forces f (N, 3;
+    world, on the object) at the fingertips' contact points (as hand_checks sums them);
+    zero columns for table contacts."""
+    model = s.model
+    G = np.zeros((model.T, model.hand.nq, 3 * model.floating.N))
+    slices = model.hand.q_slices()
+    for j, ck in enumerate(s.contacts):
+        # tau_k += J_palm^T (R_b^T f)
+        G[:, slices[ck.finger], 3 * j:3 * j + 3] += np.einsum(
+            "taj,ba->tjb", ck.J_palm, model.base_R)
+    return G
+
+
 def hand_checks(s: WholeHandState) -> dict[str, Any]:
     """The hand's side of the validity of DESIGN 6.3, as numbers."""
     model = s.model

@@ -27,14 +27,17 @@ from stages.hands.morphology import Hand
 from stages.nodes import stage_nodes
 from stages.tasks.model import ObjectModel
 from stages.whole_hand import plots
-from stages.whole_hand.checks import (contact_modes, joint_rates, rolling_check,
-                                      subframe_penetration, verdict)
+from stages.whole_hand.checks import (contact_modes, grip, joint_rates, rolling_check,
+                                      sliding_steps, subframe_penetration, verdict)
 from stages.whole_hand.problem import WholeHandModel, WholeHandState
 from stages.viz.hand_scene import write_scene
 from stages.whole_hand.solve import (fixed_bodies, hand_checks, initial_q, plan_vector, solve,
-                                     tip_axes)
+                                     tip_axes, torque_map)
 
 HAND_FILES = ("hand.urdf", "hand.xml", "morphology.json")
+#: the share of each drive's torque limit that the grip to spare may take: the rest is the
+#: controller's, to correct what the bench does otherwise than the plan
+TORQUE_SHARE = 0.5
 
 
 def load_hand(entry: Any) -> tuple[Hand, np.ndarray, np.ndarray]:
@@ -43,13 +46,20 @@ def load_hand(entry: Any) -> tuple[Hand, np.ndarray, np.ndarray]:
                                                                              float)
 
 
-def finish(model: WholeHandModel, fm: Any, x_solved: np.ndarray, goals: dict) -> tuple:
+def finish(model: WholeHandModel, fm: Any, x_solved: np.ndarray, goals: dict,
+           friction_margin: float = 1.0, normal_min: float = 0.0) -> tuple:
     """The forces of every frame re-solved exactly, in the object's friction cones and the
-    fingertips' alike; then the plan's checks: (post-processing, x, state, figures, whether
-    every bar holds, the bars missed)."""
+    fingertips' alike, the fingertips' within ``friction_margin`` of their cones where the
+    frame allows (a contact that slides keeps its kinetic friction, on the cone's edge);
+    then the plan's checks: (post-processing, x, state, figures, whether every bar holds,
+    the bars missed)."""
     xf1, q, u = model.split(x_solved)
+    s0 = WholeHandState(model, x_solved)
+    margin = np.where(sliding_steps(s0), 1.0, float(friction_margin))
     post = postprocess(fm, xf1, force_bound(fm), torque_bound(fm), fallback=False,
-                       second_axes=tip_axes(model, x_solved))
+                       second_axes=tip_axes(model, x_solved), friction_margin=margin,
+                       normal_min=normal_min, torque_map=torque_map(s0),
+                       tau_max=TORQUE_SHARE * model.hand.tau_max)
     x = model.join(post.x, q, u)
     valid = check(fm, post.x, goals["goal_pos"][-1], goals["goal_quat"][-1])
     s = WholeHandState(model, x)
@@ -57,7 +67,9 @@ def finish(model: WholeHandModel, fm: Any, x_solved: np.ndarray, goals: dict) ->
     hc, rates, pen, modes = hand_checks(s), joint_rates(s), subframe_penetration(s), \
         contact_modes(s, series)
     ok, why = verdict(valid, hc, rates, pen, modes, post.infeasible_frames)
-    figures = {**hc, **valid, **rates, **pen, **modes, **rolling_check(s, series)}
+    figures = {**hc, **valid, **rates, **pen, **modes, **rolling_check(s, series),
+               **grip(s), "friction_margin": float(friction_margin),
+               "friction_margin_short_frames": len(post.margin_short_frames)}
     return post, x, s, figures, series, ok, why
 
 
@@ -83,12 +95,13 @@ def run(ctx: Any) -> dict[str, Any]:
                            lam=float(params["lam"]),
                            obstacles=fixed_bodies(Rb, base_p, task.get("table"), side))
     its = max(1, int(round(float(params["iterations"]) * float(budget["iteration_scale"]))))
+    grip_to_spare = (float(params["friction_margin"]), float(params["normal_min"]))
     bar = Iterations(ctx.log, bar=ctx.progress, every=25)
 
     def plan_from(x0: np.ndarray, label: str) -> tuple:
         """(solve result, *finish's, recoveries used): the plan solved from x0 and checked."""
         res = solve(model, x0, params, its, progress=lambda _, *a: bar.update(label, *a))
-        out = finish(model, fm, res.x, goals)
+        out = finish(model, fm, res.x, goals, *grip_to_spare)
         ok = out[5]
         used: list[str] = []
         if not ok and res.status == "stalled" and res.iterations < its:
@@ -100,7 +113,7 @@ def run(ctx: Any) -> dict[str, Any]:
                                                            *a))
             res = replace(more, iterations=res.iterations + more.iterations,
                           history=res.history + more.history[1:])
-            out = finish(model, fm, res.x, goals)
+            out = finish(model, fm, res.x, goals, *grip_to_spare)
             used.append("without_stall_rule")
         return (res, *out, used)
 

@@ -162,6 +162,13 @@ whole_hand:
     fingertipFront: 1.0e+4
     noSlip: 1.0
   iterations: 150
+  # grip to spare: the fingertips' forces within this fraction of their friction cones
+  # where a frame can be balanced so (0.6 holds with 40 % less friction); a fingertip that
+  # slides keeps its kinetic friction on the cone's edge
+  friction_margin: 0.6
+  # and every touching fingertip pressing with at least this (N): a plan without gravity
+  # would otherwise press with a hundredth of a newton, and the object float off
+  normal_min: 0.3
   # collision samples between consecutive frames (the validity check takes eight)
   substeps: 2
   # knot of the penalty g (m), damping of the force fit (m)
