@@ -94,7 +94,9 @@ def test_an_object_held_by_three_fingers_under_gravity_creeps_less_than_a_millim
 def test_the_held_object_drops_without_the_squeeze():
     scene, q, _ = held_scene()
     sim = hold(scene, q, np.zeros_like(q), 0.5)
-    assert CENTRE[2] - sim["object_pos"][-1, 2] > 0.05  # it falls through the fingers
+    # it falls through the fingers, and the fall stops the run
+    assert str(sim["stop_reason"]).startswith("falling")
+    assert CENTRE[2] - sim["object_pos"][-1, 2] > 0.01
 
 
 def test_scene_carries_the_hands_actuators_ranges_and_the_objects_inertia():
@@ -293,17 +295,20 @@ def test_the_object_is_held_while_the_grasp_settles_then_released():
     ctl = Track(Plan(t, np.stack([q, q])), Plan(t, np.stack([zero, zero])), kp=zero, kd=zero,
                 inertia=zero)
     sim = simulate(scene, ctl, 0.3, record_every=10, settle=0.5)
-    assert sim["t"][0] == 0.0 and sim["t"][-1] == pytest.approx(0.3)
+    # (the fall stops the run once the object passes the speed bound)
+    assert sim["t"][0] == 0.0 and 0.05 < sim["t"][-1] <= 0.3
+    assert str(sim["stop_reason"]).startswith("falling")
     # half a second of gravity without a squeeze has not moved it: it was held
     assert np.linalg.norm(sim["object_pos"][0] - CENTRE) < 1e-4
     # released, it falls through the limp fingers
-    assert CENTRE[2] - sim["object_pos"][-1, 2] > 0.02
+    assert CENTRE[2] - sim["object_pos"][-1, 2] > 0.01
 
 
 def test_a_falling_object_stops_the_run_and_is_reported_dropped():
-    """Released from limp fingers it falls: the run stops once it passes the speed bound
-    (not metres later), and the outcome says dropped, falling, near where it left the plan."""
-    from stages.sim.loop import SPEED_MAX
+    """Released from limp fingers it falls: the run stops once it falls faster than the
+    bound with no finger on it (not metres later), and the outcome says dropped, falling,
+    near where it left the plan."""
+    from stages.sim.loop import FALL_SPEED
 
     scene, q, _ = held_scene()
     zero = np.zeros_like(q)
@@ -313,14 +318,14 @@ def test_a_falling_object_stops_the_run_and_is_reported_dropped():
     sim = simulate(scene, ctl, 3.0, record_every=10, settle=0.1)
     assert sim["t"][-1] < 0.5  # stopped, not three seconds of free fall
     assert float(sim["stop_time"]) == pytest.approx(sim["t"][-1])
-    assert "object at" in str(sim["stop_reason"])
+    assert str(sim["stop_reason"]).startswith("falling at")
     plan_p = np.stack([CENTRE, CENTRE])
     res = outcome(sim, t, plan_p, np.stack([so3.identity()] * 2), np.ones(len(q)))
     assert res["stopped"] and res["dropped"] and not res["blow_up"] and not res["success"]
     assert res["cause"].startswith("dropped") and "run stopped" in res["cause"]
-    # a fall to SPEED_MAX covers v^2 / 2g; the object ends within 0.1 m of the plan
+    # a fall to FALL_SPEED covers v^2 / 2g (checked every 10 ms); it ends within 0.1 m
     assert res["position_error_max"] < 0.1
-    assert res["position_error_max"] >= 0.8 * SPEED_MAX**2 / (2 * 9.81)
+    assert res["position_error_max"] >= 0.8 * FALL_SPEED**2 / (2 * 9.81)
 
 
 def test_a_blow_up_in_the_grasp_stops_the_run_and_names_it():

@@ -23,9 +23,12 @@ CONTACT_FORCE_MIN = 1e-3
 #: a drive counts as saturated at this fraction of its torque limit
 SATURATION = 0.999
 #: a blow-up stops the run: the object faster than this (m/s; the catalogue's plans move it
-#: at under 0.2 m/s, a fall from the hand reaches it within 0.1 s), or any joint or the
-#: object turning faster than this (rad/s), or MuJoCo meeting an unstable acceleration
-SPEED_MAX, SPIN_MAX = 1.0, 50.0
+#: at under 0.2 m/s, Wimböck et al.'s 60 mm impedance step at up to 2 m/s), or any joint or
+#: the object turning faster than this (rad/s), or MuJoCo meeting an unstable acceleration
+SPEED_MAX, SPIN_MAX = 5.0, 50.0
+#: a fall stops the run too: at a record, no finger on the object and the object faster
+#: than this (m/s; reached 13 mm into a free fall)
+FALL_SPEED = 0.5
 
 
 @dataclass
@@ -96,6 +99,9 @@ def simulate(scene: Scene, controller: Callable[[float, Scene], np.ndarray], dur
                                             default=0.0))
             for key, v in getattr(controller, "last", {}).items():
                 rec.controller.setdefault(key, []).append(np.array(v, dtype=float))
+            if stop is None and falling(d.qvel[lin], rec.finger_force[-1]):
+                stop = (float(d.time) - t_release,
+                        f"falling at {np.linalg.norm(d.qvel[lin]):.2f} m/s with no finger on it")
         if k == steps or stop is not None:
             break
         d.ctrl[scene.actuators] = tau
@@ -104,6 +110,12 @@ def simulate(scene: Scene, controller: Callable[[float, Scene], np.ndarray], dur
     if stop is not None:
         out["stop_time"], out["stop_reason"] = np.array(stop[0]), np.array(stop[1])
     return out
+
+
+def falling(v: np.ndarray, finger_force: np.ndarray) -> bool:
+    """No finger presses on the object and it moves faster than FALL_SPEED."""
+    return bool(np.linalg.norm(v) > FALL_SPEED
+                and not (np.linalg.norm(finger_force, axis=1) > CONTACT_FORCE_MIN).any())
 
 
 def blow_up(qvel: np.ndarray, lin: slice, spin: np.ndarray, unstable: bool

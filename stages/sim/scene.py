@@ -187,6 +187,13 @@ class Scene:
         self.geom_finger = np.full(self.model.ngeom, -1)
         for i, g in enumerate(self.finger_geoms):
             self.geom_finger[g] = i
+        # each coordinate read at its first joint, in one gather per step (the loop's hot path)
+        self._first_qpos = np.array([a[0] for a in self.joint_qpos], dtype=np.int64)
+        self._first_dof = np.array([a[0] for a in self.joint_dof], dtype=np.int64)
+        self._first_ratio = np.array([r[0] for r in self.joint_ratio], dtype=float)
+        # (nq, nv) rows of the coupling with their joints' dofs: the bias per coordinate
+        self._bias_dofs = np.flatnonzero(self.coupling.any(axis=1))
+        self._bias_map = np.ascontiguousarray(self.coupling[self._bias_dofs].T)
 
     @classmethod
     def compile(cls, spec: Any, hand: Hand) -> "Scene":
@@ -237,17 +244,13 @@ class Scene:
 
     def hand_q(self) -> tuple[np.ndarray, np.ndarray]:
         """The hand's coordinates and their rates, read at each coordinate's first joint."""
-        q = np.array([self.data.qpos[a[0]] / r[0]
-                      for a, r in zip(self.joint_qpos, self.joint_ratio)])
-        qd = np.array([self.data.qvel[a[0]] / r[0]
-                       for a, r in zip(self.joint_dof, self.joint_ratio)])
-        return q, qd
+        return (self.data.qpos[self._first_qpos] / self._first_ratio,
+                self.data.qvel[self._first_dof] / self._first_ratio)
 
     def hand_bias(self) -> np.ndarray:
         """Gravity and velocity-dependent forces on each coordinate (nq,): what a
         compensating drive adds (the joints' generalised forces through the coupling)."""
-        return np.array([float(self.data.qfrc_bias[a] @ r)
-                         for a, r in zip(self.joint_dof, self.joint_ratio)])
+        return self._bias_map @ self.data.qfrc_bias[self._bias_dofs]
 
     def coordinate_inertia(self, q: np.ndarray) -> np.ndarray:
         """Each coordinate's diagonal of the joint-space mass matrix at q (nq,), through its
