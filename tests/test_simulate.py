@@ -288,13 +288,24 @@ def test_track_is_pd_plus_the_planned_torque_inertia_and_bias():
     assert np.allclose(scene.hand_bias(), scene.data.qfrc_bias[np.concatenate(scene.joint_dof)])
 
 
+def limp(q: np.ndarray, duration: float) -> Track:
+    """Fingers at q that neither press nor resist."""
+    zero = np.zeros_like(q)
+    t = np.array([0.0, duration])
+    return Track(Plan(t, np.stack([q, q])), Plan(t, np.stack([zero, zero])), kp=zero, kd=zero,
+                 inertia=zero)
+
+
+def holding(q: np.ndarray, tau: np.ndarray, duration: float) -> Track:
+    """Fingers at q pressing with tau, on a soft PD."""
+    t = np.array([0.0, duration])
+    return Track(Plan(t, np.stack([q, q])), Plan(t, np.stack([tau, tau])),
+                 kp=np.full(len(q), 3.0), kd=np.full(len(q), 0.05), inertia=np.zeros(len(q)))
+
+
 def test_the_object_is_held_while_the_grasp_settles_then_released():
     scene, q, _ = held_scene()
-    zero = np.zeros_like(q)
-    t = np.array([0.0, 1.0])
-    ctl = Track(Plan(t, np.stack([q, q])), Plan(t, np.stack([zero, zero])), kp=zero, kd=zero,
-                inertia=zero)
-    sim = simulate(scene, ctl, 0.3, record_every=10, settle=0.5)
+    sim = simulate(scene, limp(q, 1.0), 0.3, record_every=10, settle=0.5)
     # (the fall stops the run once the object passes the speed bound)
     assert sim["t"][0] == 0.0 and 0.05 < sim["t"][-1] <= 0.3
     assert str(sim["stop_reason"]).startswith("falling")
@@ -311,11 +322,8 @@ def test_a_falling_object_stops_the_run_and_is_reported_dropped():
     from stages.sim.loop import FALL_SPEED
 
     scene, q, _ = held_scene()
-    zero = np.zeros_like(q)
     t = np.array([0.0, 3.0])
-    ctl = Track(Plan(t, np.stack([q, q])), Plan(t, np.stack([zero, zero])), kp=zero, kd=zero,
-                inertia=zero)
-    sim = simulate(scene, ctl, 3.0, record_every=10, settle=0.1)
+    sim = simulate(scene, limp(q, 3.0), 3.0, record_every=10, settle=0.1)
     assert sim["t"][-1] < 0.5  # stopped, not three seconds of free fall
     assert float(sim["stop_time"]) == pytest.approx(sim["t"][-1])
     assert str(sim["stop_reason"]).startswith("falling at")
@@ -333,8 +341,7 @@ def test_a_blow_up_in_the_grasp_stops_the_run_and_names_it():
     once: the outcome is a blow-up, not a slip measured after the fact."""
     scene, q, tau = held_scene()
     t = np.array([0.0, 1.0])
-    ctl = Track(Plan(t, np.stack([q, q])), Plan(t, np.stack([tau, tau])),
-                kp=np.full(len(q), 3.0), kd=np.full(len(q), 0.05), inertia=np.zeros(len(q)))
+    ctl = holding(q, tau, 1.0)
     kicked = []
 
     def kick(time: float, sc: Scene) -> np.ndarray:
@@ -354,10 +361,7 @@ def test_a_blow_up_in_the_grasp_stops_the_run_and_names_it():
 
 def test_a_quiet_run_is_not_stopped():
     scene, q, tau = held_scene()
-    t = np.array([0.0, 0.3])
-    ctl = Track(Plan(t, np.stack([q, q])), Plan(t, np.stack([tau, tau])),
-                kp=np.full(len(q), 3.0), kd=np.full(len(q), 0.05), inertia=np.zeros(len(q)))
-    sim = simulate(scene, ctl, 0.3, record_every=10, settle=0.1)
+    sim = simulate(scene, holding(q, tau, 0.3), 0.3, record_every=10, settle=0.1)
     assert "stop_reason" not in sim and sim["t"][-1] == pytest.approx(0.3)
 
 
