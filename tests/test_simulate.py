@@ -319,7 +319,7 @@ def test_a_falling_object_stops_the_run_and_is_reported_dropped():
     """Released from limp fingers it falls: the run stops once it falls faster than the
     bound with no finger on it (not metres later), and the outcome says dropped, falling,
     near where it left the plan."""
-    from stages.sim.loop import FALL_SPEED
+    from stages.sim.loop import DROP_TIME, FALL_SPEED
 
     scene, q, _ = held_scene()
     t = np.array([0.0, 3.0])
@@ -331,9 +331,9 @@ def test_a_falling_object_stops_the_run_and_is_reported_dropped():
     res = outcome(sim, t, plan_p, np.stack([so3.identity()] * 2), np.ones(len(q)))
     assert res["stopped"] and res["dropped"] and not res["blow_up"] and not res["success"]
     assert res["cause"].startswith("dropped") and "run stopped" in res["cause"]
-    # a fall to FALL_SPEED covers v^2 / 2g (checked every 10 ms); it ends within 0.1 m
+    # a fall of DROP_TIME at least, to FALL_SPEED at least; it ends within 0.1 m
     assert res["position_error_max"] < 0.1
-    assert res["position_error_max"] >= 0.8 * FALL_SPEED**2 / (2 * 9.81)
+    assert res["position_error_max"] >= 0.9 * max(0.5 * 9.81 * DROP_TIME**2, FALL_SPEED**2 / (2 * 9.81))
 
 
 def test_a_blow_up_in_the_grasp_stops_the_run_and_names_it():

@@ -26,8 +26,8 @@ SATURATION = 0.999
 #: at under 0.2 m/s, Wimböck et al.'s 60 mm impedance step at up to 2 m/s), or any joint or
 #: the object turning faster than this (rad/s), or MuJoCo meeting an unstable acceleration
 SPEED_MAX, SPIN_MAX = 5.0, 50.0
-#: a fall stops the run too: at a record, no finger on the object and the object faster
-#: than this (m/s; reached 13 mm into a free fall)
+#: a fall stops the run too: no finger on the object for DROP_TIME (a drop by definition)
+#: and the object moving faster than this (m/s), not resting on a table
 FALL_SPEED = 0.5
 
 
@@ -79,6 +79,7 @@ def simulate(scene: Scene, controller: Callable[[float, Scene], np.ndarray], dur
     bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
     warned = int(d.warning[bad_qacc].number)
     stop: tuple[float, str] | None = None
+    untouched: float | None = None  # since when no finger has pressed on the object
     for k in range(steps + 1):
         tau = np.clip(controller(float(d.time) - t_release, scene), -tau_max, tau_max)
         if stop is None and k > 0:
@@ -99,9 +100,15 @@ def simulate(scene: Scene, controller: Callable[[float, Scene], np.ndarray], dur
                                             default=0.0))
             for key, v in getattr(controller, "last", {}).items():
                 rec.controller.setdefault(key, []).append(np.array(v, dtype=float))
-            if stop is None and falling(d.qvel[lin], rec.finger_force[-1]):
-                stop = (float(d.time) - t_release,
-                        f"falling at {np.linalg.norm(d.qvel[lin]):.2f} m/s with no finger on it")
+            if touching(rec.finger_force[-1]):
+                untouched = None
+            elif untouched is None:
+                untouched = rec.t[-1]
+            v = float(np.linalg.norm(d.qvel[lin]))
+            if (stop is None and untouched is not None
+                    and rec.t[-1] - untouched >= DROP_TIME and v > FALL_SPEED):
+                stop = (rec.t[-1], f"falling at {v:.2f} m/s, no finger on it for "
+                                   f"{rec.t[-1] - untouched:.2f} s")
         if k == steps or stop is not None:
             break
         d.ctrl[scene.actuators] = tau
@@ -112,10 +119,9 @@ def simulate(scene: Scene, controller: Callable[[float, Scene], np.ndarray], dur
     return out
 
 
-def falling(v: np.ndarray, finger_force: np.ndarray) -> bool:
-    """No finger presses on the object and it moves faster than FALL_SPEED."""
-    return bool(np.linalg.norm(v) > FALL_SPEED
-                and not (np.linalg.norm(finger_force, axis=1) > CONTACT_FORCE_MIN).any())
+def touching(finger_force: np.ndarray) -> bool:
+    """Whether a finger presses on the object (the recorded forces, n_fingers x 3)."""
+    return bool((np.linalg.norm(finger_force, axis=1) > CONTACT_FORCE_MIN).any())
 
 
 def blow_up(qvel: np.ndarray, lin: slice, spin: np.ndarray, unstable: bool
