@@ -56,9 +56,10 @@ def test_read_only_outputs(tmp_path):
 
 def test_a_full_disk_names_the_file_and_keeps_or_prints_the_record(tmp_path):
     with tmpfs(tmp_path / "full", "512k") as full:
-        # leave room for the run directory and a stage's arrays, not for its metrics
+        # leave room for the run directory (its composed config grows with the stage settings)
+        # and a stage's arrays, not for its metrics
         st = os.statvfs(full)
-        (full / "fill").write_bytes(b"\0" * (st.f_bavail * st.f_frsize - 24 * 1024))
+        (full / "fill").write_bytes(b"\0" * (st.f_bavail * st.f_frsize - 28 * 1024))
         res = run_pipeline_cli(full / "out")
         assert res.returncode == 1 and "Traceback" not in res.stderr, res.stderr
         failed = next(ln for ln in res.stderr.splitlines() if ln.startswith("failed: a ("))

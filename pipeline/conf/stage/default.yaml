@@ -254,7 +254,7 @@ simulate:
       force_max: 3.0
       moment_max: 0.1
       friction_margin: 0.8
-      period: 0.001
+      period: 0.005
   object_impedance:
     # Wimböck et al.'s object-level impedance, with their Table I gains (the DLR Hand II):
     # object stiffness in the virtual frame, translation (N/m) and rotation (N m/rad), the
