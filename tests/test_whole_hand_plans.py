@@ -150,8 +150,9 @@ def grip_from_arrays(a: dict, meta: dict, metrics: dict, margin: float, normal_m
     mu = np.asarray(meta["contact_mu"], float)[hand]
     fn = -np.einsum("tja,tja->tj", f, n)
     ft = np.linalg.norm(f + fn[..., None] * n, axis=-1)
-    beyond = act & (ft > margin * mu[None] * fn + 1e-9 * (1.0 + fn))
-    weak = act & (fn < normal_min - 1e-9)
+    # (to the conic solver's precision, a millionth as the balance's own bar)
+    beyond = act & (ft > margin * mu[None] * fn + 1e-6 * (1.0 + fn))
+    weak = act & (fn < normal_min * (1.0 - 1e-6))
     frames = int((beyond | weak).any(axis=1).sum())
     allowed = metrics["friction_margin_short_frames"] + metrics["finger_slides"]
     assert frames <= allowed, (frames, metrics["friction_margin_short_frames"])
