@@ -128,21 +128,23 @@ def _check_designed(outputs: Path, task: str) -> tuple[str, str, list[float]]:
     rec = result.records["whole_hand"]
     if rec.state not in ("computed", "cached"):
         return "short", rec.reason, []
-    a, meta, metrics, _ = load(Path(rec.path))
+    a, meta, metrics, hnd = load(Path(rec.path))
     assert_plan_physics(a, meta, make_shape(dict(cfg.object)))
     e = assert_executable(Path(rec.path), a, meta, cfg)
     grip_from_arrays(a, meta, metrics, float(cfg.stage.whole_hand.friction_margin),
-                     float(cfg.stage.whole_hand.normal_min))
+                     float(cfg.stage.whole_hand.normal_min), hnd.tau_max)
     return "valid", "", list(e["sliding_per_contact"])
 
 
-def grip_from_arrays(a: dict, meta: dict, metrics: dict, margin: float, normal_min: float
-                     ) -> int:
+def grip_from_arrays(a: dict, meta: dict, metrics: dict, margin: float, normal_min: float,
+                     tau_max: np.ndarray) -> int:
     """The grip to spare, from the arrays alone: every frame the plan says keeps its margin
-    has each active fingertip force within margin * mu of its cone (|f_t| <= margin mu f_n)
-    and pressing with at least normal_min; the frames that do not are at most the ones the
-    plan reports short (and its sliding steps, whose friction is kinetic). Returns the
-    frames beyond the margin."""
+    has each active fingertip force within margin * mu of its cone (|f_t| <= margin mu f_n),
+    pressing with at least normal_min, and joint torques within the grip's share of the
+    drives (TORQUE_SHARE); the frames that do not are at most the ones the plan reports
+    short (and its sliding steps, whose friction is kinetic). Returns those frames."""
+    from stages.whole_hand.stage import TORQUE_SHARE
+
     hand = ~a["contact_is_environment"].astype(bool)
     f = a["contact_force_world"][:, hand]
     n = a["contact_normal_world"][:, hand]  # outward
@@ -153,7 +155,8 @@ def grip_from_arrays(a: dict, meta: dict, metrics: dict, margin: float, normal_m
     # (to the conic solver's precision, a millionth as the balance's own bar)
     beyond = act & (ft > margin * mu[None] * fn + 1e-6 * (1.0 + fn))
     weak = act & (fn < normal_min * (1.0 - 1e-6))
-    frames = int((beyond | weak).any(axis=1).sum())
+    strong = np.abs(a["joint_torque"]) > TORQUE_SHARE * tau_max[None] * (1.0 + 1e-6)
+    frames = int(((beyond | weak).any(axis=1) | strong.any(axis=1)).sum())
     allowed = metrics["friction_margin_short_frames"] + metrics["finger_slides"]
     assert frames <= allowed, (frames, metrics["friction_margin_short_frames"])
     assert metrics["hand_friction_ratio_max"] <= 1.0 + 1e-6

@@ -24,10 +24,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from stages.contact.bars import BALANCE_REL
 from stages.contact.bars import SURFACE_TOL  # contacts the force solve may use
 from stages.contact.problem import (FloatingModel, FloatingState, required_wrench,
                                     table_slip_velocity)
+from stages.contact.validity import exact_force_bound, exact_torque_bound
 from stages.geometry import so3
 
 #: how far outside the surface a snapped contact point is put, along its own normal (m)
@@ -256,9 +256,7 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
     fraction = np.where(model.is_env[None, :], 1.0,
                         np.broadcast_to(np.asarray(friction_margin, float), (model.T, model.N)))
     floor = np.where(model.is_env, 0.0, float(normal_min))
-    g = float(np.linalg.norm(model.gravity))
-    exact_f = BALANCE_REL * (model.mass * g if g > 0 else model.force_scale)
-    exact_t = exact_f * model.shape.bounding_radius()
+    exact_f, exact_t = exact_force_bound(model), exact_torque_bound(model)
     narrow = None
     if (fraction < 1.0).any():
         narrow = FrameForces(model.N, model.mu, fscale, model.shape.bounding_radius(),
@@ -282,6 +280,7 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
         best = None
         seconds = ((second_axes[t], tangent2[t]) if second_axes is not None else (None, None))
         kept = False
+        with_margin = narrow is not None and bool((fraction[t] < 1.0).any())
         # the margin with the normal floor; failing that, the margin alone (a frame with two
         # fingers on the object may have no squeeze that lifts both to the floor), then
         # cones widened in steps towards the full one: as much grip as the frame allows
@@ -289,9 +288,7 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
         ladder = [(fraction[t], floor)] if floor.any() else []
         ladder += [(fraction[t] + k / MARGIN_STEPS * (1.0 - fraction[t]), none)
                    for k in range(MARGIN_STEPS)]
-        for step, (frac, least) in enumerate(ladder):
-            if narrow is None or not (fraction[t] < 1.0).any():
-                break
+        for step, (frac, least) in enumerate(ladder if with_margin else []):
             f, sl, status = narrow.solve(tries[0], axis[t], tangent[t], arms[t], f_opt[t],
                                          wrench, *seconds, kinetic=kinetic[t],
                                          fraction=frac, floor=least,
@@ -309,7 +306,7 @@ def postprocess(model: FloatingModel, x: np.ndarray, tol_force: float, tol_torqu
                 break
         if kept:
             continue
-        if narrow is not None and (fraction[t] < 1.0).any():
+        if with_margin:
             margin_short.append(t)
         for active in tries:
             f, sl, status = prog.solve(active, axis[t], tangent[t], arms[t], f_opt[t], wrench,

@@ -83,9 +83,9 @@ def simulate(scene: Scene, controller: Callable[[float, Scene], np.ndarray], dur
     for k in range(steps + 1):
         tau = np.clip(controller(float(d.time) - t_release, scene), -tau_max, tau_max)
         if stop is None and k > 0:
-            stop = blow_up(d.qvel, lin, spin, int(d.warning[bad_qacc].number) > warned)
-            if stop is not None:
-                stop = (float(d.time) - t_release, stop[1])
+            what = blow_up(d.qvel, lin, spin, int(d.warning[bad_qacc].number) > warned)
+            if what is not None:
+                stop = (float(d.time) - t_release, what)
         if k % record_every == 0 or k == steps or stop is not None:
             q, qd = scene.hand_q()
             p, quat = scene.object_pose()
@@ -124,17 +124,16 @@ def touching(finger_force: np.ndarray) -> bool:
     return bool((np.linalg.norm(finger_force, axis=1) > CONTACT_FORCE_MIN).any())
 
 
-def blow_up(qvel: np.ndarray, lin: slice, spin: np.ndarray, unstable: bool
-            ) -> tuple[float, str] | None:
-    """(0, what) when the state is beyond the bounds of a physical run, None otherwise."""
+def blow_up(qvel: np.ndarray, lin: slice, spin: np.ndarray, unstable: bool) -> str | None:
+    """What puts the state beyond the bounds of a physical run, or None."""
     if unstable or not np.all(np.isfinite(qvel)):
-        return 0.0, "MuJoCo met an unstable acceleration"
+        return "MuJoCo met an unstable acceleration"
     v = float(np.linalg.norm(qvel[lin]))
     if v > SPEED_MAX:
-        return 0.0, f"object at {v:.2f} m/s (beyond {SPEED_MAX:g} m/s)"
+        return f"object at {v:.2f} m/s (beyond {SPEED_MAX:g} m/s)"
     w = float(np.abs(qvel[spin]).max(initial=0.0))
     if w > SPIN_MAX:
-        return 0.0, f"a joint or the object turning at {w:.0f} rad/s (beyond {SPIN_MAX:g} rad/s)"
+        return f"a joint or the object turning at {w:.0f} rad/s (beyond {SPIN_MAX:g} rad/s)"
     return None
 
 
