@@ -334,6 +334,9 @@ class ContactsBudget:
 class SimulateBudget:
     #: the record (sim.npz, the figures, scene.mcap) keeps every record_every-th step
     record_every: int = spec(ge=1)
+    #: perturbed runs beside the nominal one: the first this many draws of the held-out
+    #: perturbation set (the ``robustness`` group; 0: the nominal run only)
+    perturbed: int = spec(ge=0)
 
 
 @dataclass

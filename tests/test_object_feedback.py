@@ -125,3 +125,24 @@ def test_the_integral_takes_out_the_offset_that_the_joint_pd_leaves():
     loose, held = offset(False), offset(True)
     assert loose > 1e-4
     assert held < 0.3 * loose, (held, loose)
+
+
+def test_the_reference_sampled_on_the_step_grid_is_the_plan_at_each_time():
+    scene, q, _ = held_scene()
+    plan = still_plan(scene, q, 0.3)
+    plan["t"] = np.array([0.0, 0.1, 0.3])
+    plan["q"] = np.stack([q, q, q])
+    plan["object_pos"] = CENTRE + np.array([[0, 0, 0], [0.01, 0, 0], [0.01, 0.02, 0]])
+    plan["object_quat"] = so3.exp(np.array([[0, 0, 0], [0, 0, 0.3], [0.2, 0, 0.5]]))
+    plan["contact_c"] = np.ones((3, len(scene.hand.fingers)))
+    fb = ObjectFeedback.from_plan(plan, scene, PARAMS, 0.8)
+    dt = float(scene.model.opt.timestep)
+    for t in (0.0, 0.05, 0.1, 0.1 + 1e-4, 0.2, 0.299, 0.4):
+        want, got = fb.reference(t), fb._reference_at(t, dt)
+        for a, b in zip(want[:4], got[:4]):
+            assert np.allclose(a, b)
+        assert want[4] == got[4]
+    # the slerp between frames: halfway, half the interval's rotation
+    p, quat, v, w, k = fb.reference(0.05)
+    assert np.allclose(so3.log(quat), [0, 0, 0.15]) and np.allclose(w, [0, 0, 3.0])
+    assert np.allclose(v, [0.1, 0, 0])

@@ -386,3 +386,75 @@ def test_the_scene_drives_the_hand_with_the_exported_hands_actuators(hand_name):
                   "actuator_forcerange", "actuator_dyntype", "actuator_gaintype",
                   "actuator_biastype", "actuator_gainprm", "actuator_biasprm"):
         assert np.array_equal(getattr(m, field), getattr(exported, field)), field
+
+
+def test_the_contact_forces_read_at_once_are_mujocos_own():
+    """Scene.finger_contacts reads every contact's force from the constraint forces at once:
+    the same per finger as mj_contactForce contact by contact, and the penetration between
+    hand geoms the same as the contacts' own distances."""
+    scene, q, tau = held_scene()
+    sim = simulate(scene, holding(q, tau, 0.2), 0.2, record_every=10, settle=0.1)
+    assert "stop_reason" not in sim
+    m, d = scene.model, scene.data
+    want = np.zeros((len(scene.finger_geoms), 3))
+    f6 = np.zeros(6)
+    for k in range(d.ncon):
+        c = d.contact[k]
+        g = [int(c.geom1), int(c.geom2)]
+        if scene.object_geom not in g:
+            continue
+        other = g[1] if g[0] == scene.object_geom else g[0]
+        i = scene.geom_finger[other]
+        if i < 0:
+            continue
+        mujoco.mj_contactForce(m, d, k, f6)
+        f = c.frame.reshape(3, 3).T @ f6[:3]
+        want[i] += f if g[1] == scene.object_geom else -f
+    got, normal = scene.finger_contacts()
+    assert np.abs(want).max() > 0.1  # the grasp presses
+    assert np.allclose(got, want, rtol=1e-12, atol=1e-12)
+    assert np.allclose(np.linalg.norm(normal, axis=1)[np.abs(want).max(1) > 0], 1.0)
+    deepest = max((c[2] for c in scene.hand_contacts()), default=0.0)
+    assert scene.hand_penetration() == pytest.approx(max(deepest, 0.0))
+
+
+def test_a_plan_sampled_at_once_is_the_plan_at_each_time():
+    rng = np.random.default_rng(3)
+    t = np.cumsum(rng.uniform(0.05, 0.2, 8)) - 0.1
+    plan = Plan(t, rng.normal(size=(8, 3)))
+    ts = np.concatenate([np.linspace(t[0] - 0.2, t[-1] + 0.2, 301), t])
+    x, v, a = plan.sample(ts)
+    for k, tk in enumerate(ts):
+        xk, vk, ak = plan.at(float(tk))
+        assert np.allclose(x[k], xk) and np.allclose(v[k], vk) and np.allclose(a[k], ak)
+
+
+def test_track_on_the_step_grid_is_track_off_it():
+    """The track controller samples its plan once on the simulation's step grid: at a grid
+    time it gives what the plan gives there, and between grid times it still interpolates."""
+    scene, q, tau = held_scene()
+    t = np.array([0.0, 0.1, 0.25])
+    Q = np.stack([q, q + 0.01, q - 0.02])
+    ctl = Track(Plan(t, Q), Plan(t, np.stack([tau, 2 * tau, tau])), kp=np.full(len(q), 3.0),
+                kd=np.full(len(q), 0.2), inertia=np.full(len(q), 0.5))
+    dt = float(scene.model.opt.timestep)
+    for time in (0.0, 37 * dt, 0.1, 0.1 + 1e-4, 0.2493, 0.3):
+        q_ref, qd_ref, qdd_ref = ctl.q.at(time)
+        got = ctl.reference(time, dt)
+        assert np.allclose(got[0], q_ref) and np.allclose(got[1], qd_ref)
+        assert np.allclose(got[2], ctl.tau.at(time)[0] + 0.5 * qdd_ref)
+
+
+def test_the_quick_blow_up_bound_passes_what_the_full_check_would():
+    from stages.sim.loop import QUICK_BOUND, SPEED_MAX, blow_up
+
+    lin = slice(0, 3)
+    spin = np.array([False] * 3 + [True] * 4)
+    # every component just under the quick bound: the object's speed is under the limit
+    v = np.full(7, 0.999 * QUICK_BOUND)
+    assert blow_up(v, lin, spin, False) is None
+    # just over it on all three axes: the norm is over SPEED_MAX, found by the full check
+    v[:3] = 1.001 * SPEED_MAX / np.sqrt(3.0)
+    assert "object at" in blow_up(v, lin, spin, False)
+    assert blow_up(np.full(7, np.nan), lin, spin, False).startswith("MuJoCo")
+    assert blow_up(np.zeros(7), lin, spin, True).startswith("MuJoCo")

@@ -65,3 +65,30 @@ def test_simulated_run_follows_the_plan_and_says_so_in_its_artifacts(catalogue_o
     assert (entry / "tracking.png").stat().st_size > 10_000
     topics = validate_mcap(entry / "scene.mcap").topics
     assert set(topics) == {"/scene", "/tf", "/joint_states"}
+    # beside the nominal run, the first draws of the robustness group's held-out set, run
+    # with the same controller: their verdicts and the success rate from them
+    from omegaconf import OmegaConf
+
+    from stages.hands.morphology import Hand
+    from stages.sim import robust
+    from stages.sim.perturb import n_links
+
+    runs = json.loads((entry / "perturbed.json").read_text())["runs"]
+    assert len(runs) == metrics["perturbed_samples"] == cfg.profile.simulate.perturbed == 8
+    assert metrics["success_rate"] == pytest.approx(np.mean([r["success"] for r in runs]))
+    assert metrics["perturbed_failures"] == sum(not r["success"] for r in runs)
+    held_out = robust.perturbation_set(OmegaConf.to_container(cfg.robustness, resolve=True),
+                                       n_links(Hand.from_dict(json.loads(
+                                           (plan_entry / "morphology.json").read_text()))))
+    for r, p in zip(runs, held_out):
+        assert r["perturbation"] == pytest.approx(p.axis_values())
+    failed = [r["cause"] for r in runs if not r["success"]]
+    assert (metrics["perturbed_worst_cause"] in failed) if failed else \
+        metrics["perturbed_worst_cause"] == ""
+    assert 0.0 < metrics["trial_seconds"] < metrics["seconds"]
+    # and the run report shows it among the simulation's key metrics
+    import re
+
+    page = (Path(result.run_dir) / "report.html").read_text()
+    section = page[page.index('id="stage-simulate"'):]
+    assert re.search(r"<th>success_rate</th><td[^>]*>", section)

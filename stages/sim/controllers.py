@@ -30,6 +30,22 @@ class Plan:
             a[1:-1] = np.diff(self.v, axis=0) / (0.5 * (dt[1:] + dt[:-1]))[:, None]
         self.a = a
 
+    def sample(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``at`` at every time of ts (K,), at once: values, speeds, accelerations (K, n)."""
+        ts = np.asarray(ts, dtype=float)
+        n = self.x.shape[1]
+        if len(self.t) < 2:
+            return (np.repeat(self.x[:1], len(ts), 0), np.zeros((len(ts), n)),
+                    np.zeros((len(ts), n)))
+        k = np.clip(np.searchsorted(self.t, ts, side="right") - 1, 0, len(self.t) - 2)
+        s = ((ts - self.t[k]) / (self.t[k + 1] - self.t[k]))[:, None]
+        inside = ((ts > self.t[0]) & (ts < self.t[-1]))[:, None]
+        x = np.where(inside, (1.0 - s) * self.x[k] + s * self.x[k + 1],
+                     np.where(ts[:, None] <= self.t[0], self.x[0], self.x[-1]))
+        v = np.where(inside, self.v[k], 0.0)
+        a = np.where(inside, (1.0 - s) * self.a[k] + s * self.a[k + 1], 0.0)
+        return x, v, a
+
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Value, speed and acceleration at time t (held beyond the ends)."""
         if t <= self.t[0]:
@@ -59,6 +75,10 @@ class Track:
 
     name = "track"
 
+    #: the plan's terms at every simulation step, sampled once (the loop's hot path): the
+    #: step (s), q_ref, qd_ref, and the fed-forward torque (plan torques and drive inertia)
+    _grid: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
+
     @classmethod
     def from_plan(cls, scene: Any, t: np.ndarray, q: np.ndarray, tau: np.ndarray,
                   params: Mapping[str, Any]) -> "Track":
@@ -70,12 +90,23 @@ class Track:
         kd = 2.0 * float(params["damping_ratio"]) * np.sqrt(kp * M)
         return cls(Plan(t, q), Plan(t, tau), kp, kd, M)
 
-    def __call__(self, t: float, scene: Any) -> np.ndarray:
+    def reference(self, t: float, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q_ref, qd_ref and the fed-forward torque at t, from the plan sampled once at every
+        step dt over its span (times off that grid are interpolated as they come)."""
+        if self._grid is None or self._grid[0] != dt:
+            ts = dt * np.arange(int(np.ceil(self.q.t[-1] / dt)) + 2)
+            q, qd, qdd = self.q.sample(ts)
+            self._grid = (dt, q, qd, self.tau.sample(ts)[0] + self.inertia * qdd)
+        k = int(round(t / dt))
+        if 0 <= k < len(self._grid[1]) and abs(t - k * dt) < 1e-9:
+            return self._grid[1][k], self._grid[2][k], self._grid[3][k]
         q_ref, qd_ref, qdd_ref = self.q.at(t)
-        tau_ff = self.tau.at(t)[0]
+        return q_ref, qd_ref, self.tau.at(t)[0] + self.inertia * qdd_ref
+
+    def __call__(self, t: float, scene: Any) -> np.ndarray:
+        q_ref, qd_ref, ff = self.reference(t, float(scene.model.opt.timestep))
         q, qd = scene.hand_q()
-        tau = (self.kp * (q_ref - q) + self.kd * (qd_ref - qd) + tau_ff
-               + self.inertia * qdd_ref + scene.hand_bias())
+        tau = (self.kp * (q_ref - q) + self.kd * (qd_ref - qd) + ff + scene.hand_bias())
         if self.feedback is not None:
             tau = tau + self.feedback.torques(t, scene)
         return tau

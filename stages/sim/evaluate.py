@@ -6,7 +6,8 @@ cluster, through ``worker_client`` (the job's thread leaves the worker's pool wh
 waits, so the cluster's slots run the trials); in a process with a Dask client already
 (a script under ``distributed.Client``) on that client; else on the cluster the ``dask``
 config node names: an existing scheduler's address, or a local cluster of ``workers``
-processes that lives as long as the stage. Every trial is a pure function of its inputs,
+processes that lives as long as the stage (or, for a small batch that would wait longer for
+the cluster to start than for its runs, in this process). Every trial is a pure function of its inputs,
 so where it ran never changes a result, and a worker lost mid-batch only costs time: the
 scheduler runs its tasks again elsewhere (``distributed.scheduler.allowed-failures``).
 """
@@ -39,9 +40,24 @@ class Batch:
         return self.client.gather(futures)
 
 
+class InProcess:
+    """The same batch, run one after the other in this process."""
+
+    where = "this process"
+
+    def __init__(self, setup: Setup) -> None:
+        self.setup = setup
+
+    def __call__(self, params: Sequence[Mapping[str, Any]], ps: Sequence[Perturbation]
+                 ) -> list[dict]:
+        return [_trial(self.setup, s, p) for s, p in zip(params, ps)]
+
+
 @contextmanager
-def trials(setup: Setup, dask: Mapping[str, Any] | None = None) -> Iterator[Batch]:
-    """Runs of ``setup`` on Dask for as long as the context lives (see the module)."""
+def trials(setup: Setup, dask: Mapping[str, Any] | None = None, small: bool = False
+           ) -> Iterator[Batch | InProcess]:
+    """Runs of ``setup`` on Dask for as long as the context lives (see the module);
+    ``small``: without a cluster already there, in this process rather than on a new one."""
     from pipeline.cluster import current, dask_client
 
     kind, found = current()
@@ -57,6 +73,9 @@ def trials(setup: Setup, dask: Mapping[str, Any] | None = None) -> Iterator[Batc
 
     dask = dict(dask or {})
     address, workers = dask.get("address"), int(dask.get("workers", 2))
+    if small and not address:
+        yield InProcess(setup)
+        return
     with dask_client(address, workers) as client:
         yield Batch(client, setup, f"the scheduler at {address}" if address
                     else f"a local cluster of {workers} worker processes")

@@ -29,6 +29,9 @@ SPEED_MAX, SPIN_MAX = 5.0, 50.0
 #: a fall stops the run too: no finger on the object for DROP_TIME (a drop by definition)
 #: and the object moving faster than this (m/s), not resting on a table
 FALL_SPEED = 0.5
+#: every speed component under this keeps the object's speed under SPEED_MAX (a norm of
+#: three components) and every spin under SPIN_MAX
+QUICK_BOUND = min(SPEED_MAX / np.sqrt(3.0), SPIN_MAX)
 
 
 @dataclass
@@ -96,8 +99,7 @@ def simulate(scene: Scene, controller: Callable[[float, Scene], np.ndarray], dur
             rec.object_pos.append(p)
             rec.object_quat.append(quat)
             rec.finger_force.append(scene.finger_forces())
-            rec.hand_penetration.append(max((c[2] for c in scene.hand_contacts()),
-                                            default=0.0))
+            rec.hand_penetration.append(scene.hand_penetration())
             for key, v in getattr(controller, "last", {}).items():
                 rec.controller.setdefault(key, []).append(np.array(v, dtype=float))
             if touching(rec.finger_force[-1]):
@@ -126,6 +128,8 @@ def touching(finger_force: np.ndarray) -> bool:
 
 def blow_up(qvel: np.ndarray, lin: slice, spin: np.ndarray, unstable: bool) -> str | None:
     """What puts the state beyond the bounds of a physical run, or None."""
+    if not unstable and np.abs(qvel).max(initial=0.0) < QUICK_BOUND:
+        return None  # the common case, in one reduction: no bound can be crossed
     if unstable or not np.all(np.isfinite(qvel)):
         return "MuJoCo met an unstable acceleration"
     v = float(np.linalg.norm(qvel[lin]))

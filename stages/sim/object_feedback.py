@@ -55,6 +55,7 @@ class ObjectFeedback:
     last_wrench: np.ndarray = field(default_factory=lambda: np.zeros(6))
     _tau: np.ndarray | None = None
     _t_update: float = -np.inf
+    _grid: tuple | None = None
 
     def __post_init__(self) -> None:
         # each plan interval's rotation (world): the slerp in between is exp(s phi_k) q_k
@@ -96,22 +97,41 @@ class ObjectFeedback:
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
         """Planned pose, linear and angular velocity (world) at t, and the frame index."""
+        p, q, v, w, k = self.references(np.array([t], float))
+        return p[0], q[0], v[0], w[0], int(k[0])
+
+    def references(self, ts: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``reference`` at every time of ts (K,), at once."""
         T = len(self.t)
-        k = int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, T - 2))
+        k = np.clip(np.searchsorted(self.t, ts, side="right") - 1, 0, T - 2)
         dt = self.t[k + 1] - self.t[k]
-        s = float(np.clip((t - self.t[k]) / dt, 0.0, 1.0))
+        s = np.clip((ts - self.t[k]) / dt, 0.0, 1.0)[:, None]
         p = (1 - s) * self.pos[k] + s * self.pos[k + 1]
         q = so3.mul(so3.exp(s * self._phi[k]), self.quat[k])
-        moving = self.t[0] <= t < self.t[-1]
-        v = (self.pos[k + 1] - self.pos[k]) / dt if moving else np.zeros(3)
-        w = self._phi[k] / dt if moving else np.zeros(3)
-        return p, q, v, w, (k if s < 0.5 else k + 1)
+        moving = ((self.t[0] <= ts) & (ts < self.t[-1]))[:, None]
+        v = np.where(moving, (self.pos[k + 1] - self.pos[k]) / dt[:, None], 0.0)
+        w = np.where(moving, self._phi[k] / dt[:, None], 0.0)
+        return p, q, v, w, np.where(s[:, 0] < 0.5, k, k + 1)
+
+    def _reference_at(self, t: float, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                            np.ndarray, int]:
+        # the plan sampled once at every simulation step (updates fall on that grid)
+        if self._grid is None or self._grid[0] != dt:
+            ts = dt * np.arange(int(np.ceil(self.t[-1] / dt)) + 2)
+            self._grid = (dt, *self.references(ts))
+        k = int(round(t / dt))
+        if 0 <= k < len(self._grid[1]) and abs(t - k * dt) < 1e-9:
+            g = self._grid
+            return g[1][k], g[2][k], g[3][k], g[4][k], int(g[5][k])
+        return self.reference(t)
 
     def wrench(self, t: float, p: np.ndarray, quat: np.ndarray, v: np.ndarray,
-               w: np.ndarray) -> tuple[np.ndarray, int]:
+               w: np.ndarray, dt: float | None = None) -> tuple[np.ndarray, int]:
         """The corrective wrench (6,) on the object (world) at time t for its pose and its
-        velocity (world), and the plan frame it refers to; the integral advances."""
-        p_ref, q_ref, v_ref, w_ref, k = self.reference(t)
+        velocity (world), and the plan frame it refers to; the integral advances. ``dt``: the
+        simulation's step, on whose grid the plan is sampled once."""
+        p_ref, q_ref, v_ref, w_ref, k = (self.reference(t) if dt is None
+                                         else self._reference_at(t, dt))
         e = np.concatenate([p_ref - p, so3.log(so3.mul(q_ref, so3.conj(quat)))])
         de = np.concatenate([v_ref - v, w_ref - w])
         if self._t_last is not None and t > self._t_last:
@@ -131,7 +151,7 @@ class ObjectFeedback:
         self._t_update = t
         p, quat = scene.object_pose()
         v, w = scene.object_velocity()
-        W, k = self.wrench(t, p, quat, v, w)
+        W, k = self.wrench(t, p, quat, v, w, float(scene.model.opt.timestep))
         # only fingers that touch: a corrective force on a finger in the air moves the finger
         f_now, n_now = scene.finger_contacts()
         touching = np.linalg.norm(f_now, axis=1) > CONTACT_FORCE_MIN
@@ -155,12 +175,9 @@ def distribute(r: np.ndarray, W: np.ndarray) -> np.ndarray:
     wrench is W (6,), in units where a moment is a force at the grasp's size; directions the
     points can hardly push (about the line through two of them) are left out rather than
     bought with huge forces."""
-    G = np.zeros((6, 3 * len(r)))
-    for i, ri in enumerate(r):
-        G[:3, 3 * i:3 * i + 3] = np.eye(3)
-        G[3:, 3 * i:3 * i + 3] = so3.skew(ri)
     L = max(float(np.linalg.norm(r, axis=1).mean()), 1e-3)
-    G[3:] /= L
+    G = np.concatenate([np.tile(np.eye(3), len(r)),
+                        so3.skew(r).transpose(1, 0, 2).reshape(3, -1) / L])
     return (np.linalg.pinv(G, rcond=RCOND) @ np.concatenate([W[:3], W[3:] / L])).reshape(-1, 3)
 
 

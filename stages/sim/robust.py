@@ -45,12 +45,15 @@ def cause_of(line: str) -> str:
     return "other"
 
 
-def run_error(out: Mapping[str, Any]) -> float:
+def run_error(out: Mapping[str, Any], cap: bool = True) -> float:
     """A run's largest tracking error over the success bar (the larger of position and
-    orientation), capped; a run whose figures are missing counts as the cap."""
+    orientation), capped (unless ``cap`` is False); a run whose figures are missing counts
+    as the cap (or as infinite)."""
     e = max(float(out["position_error_max"]) / MAX_POS_TOL,
             float(out["orientation_error_max_deg"]) / MAX_ROT_TOL_DEG)
-    return ERROR_CAP if not np.isfinite(e) else min(e, ERROR_CAP)
+    if not np.isfinite(e):
+        return ERROR_CAP if cap else np.inf
+    return min(e, ERROR_CAP) if cap else e
 
 
 def cost(outs: Sequence[Mapping[str, Any]], error_weight: float) -> float:

@@ -194,6 +194,9 @@ class Scene:
         # (nq, nv) rows of the coupling with their joints' dofs: the bias per coordinate
         self._bias_dofs = np.flatnonzero(self.coupling.any(axis=1))
         self._bias_map = np.ascontiguousarray(self.coupling[self._bias_dofs].T)
+        # the hand's geoms (every finger's and the palm's), as a mask over geom ids
+        self._hand_geom = self.geom_finger >= 0
+        self._hand_geom[self.model.geom("palm").id] = True
 
     @classmethod
     def compile(cls, spec: Any, hand: Hand) -> "Scene":
@@ -339,14 +342,21 @@ class Scene:
 
     def hand_contacts(self) -> list[tuple[int, int, float]]:
         """MuJoCo contacts between two hand geoms: (geom 1, geom 2, penetration m)."""
-        hand = set(np.concatenate(self.finger_geoms).tolist())
-        palm = self.model.geom("palm").id
-        hand.add(palm)
-        out = []
-        for c in self.data.contact[:self.data.ncon]:
-            if c.geom1 in hand and c.geom2 in hand:
-                out.append((int(c.geom1), int(c.geom2), float(-c.dist)))
-        return out
+        n = self.data.ncon
+        geom = self.data.contact.geom[:n]
+        both = self._hand_geom[geom].all(axis=1) if n else np.zeros(0, bool)
+        dist = self.data.contact.dist[:n]
+        return [(int(geom[k, 0]), int(geom[k, 1]), float(-dist[k]))
+                for k in np.flatnonzero(both)]
+
+    def hand_penetration(self) -> float:
+        """The deepest penetration between two hand geoms (m; 0 without such contact)."""
+        n = self.data.ncon
+        if n == 0:
+            return 0.0
+        both = self._hand_geom[self.data.contact.geom[:n]].all(axis=1)
+        return float(max(-self.data.contact.dist[:n][both].min(initial=np.inf), 0.0)
+                     if both.any() else 0.0)
 
     def finger_forces(self) -> np.ndarray:
         """(n_fingers, 3) world force each finger applies on the object, summed over its
@@ -355,25 +365,38 @@ class Scene:
 
     def finger_contacts(self) -> tuple[np.ndarray, np.ndarray]:
         """Each finger's force on the object (n_fingers, 3, world, summed over its contacts)
-        and the mean contact normal into the object (n_fingers, 3; zero without contact)."""
-        import mujoco
+        and the mean contact normal into the object (n_fingers, 3; zero without contact).
 
-        out = np.zeros((len(self.finger_geoms), 3))
-        normal = np.zeros((len(self.finger_geoms), 3))
+        The contact-frame force of a contact is its rows of the constraint force (what
+        mj_contactForce returns for elliptic cones, the scene's), read for all contacts at
+        once."""
+        nf = len(self.finger_geoms)
+        out = np.zeros((nf, 3))
+        normal = np.zeros((nf, 3))
         n = self.data.ncon
         if n == 0:
             return out, normal
-        geom = self.data.contact.geom[:n]
-        other = np.where(geom[:, 0] == self.object_geom, geom[:, 1], geom[:, 0])
+        con = self.data.contact
+        geom = con.geom[:n]
+        on_object = geom == self.object_geom
+        other = np.where(on_object[:, 0], geom[:, 1], geom[:, 0])
         owner = self.geom_finger[other]
-        frames = self.data.contact.frame[:n]
-        f6 = np.zeros(6)
-        for k in np.flatnonzero(((geom == self.object_geom).any(axis=1)) & (owner >= 0)):
-            mujoco.mj_contactForce(self.model, self.data, int(k), f6)
-            frame = frames[k].reshape(3, 3)  # rows: normal, tangents (world)
-            f = frame.T @ f6[:3]  # on geom2 from geom1, world
-            sign = 1.0 if geom[k, 1] == self.object_geom else -1.0
-            out[owner[k]] += sign * f
-            normal[owner[k]] += sign * frame[0]  # MuJoCo's normal points geom1 to geom2
+        adr = con.efc_address[:n]
+        k = np.flatnonzero(on_object.any(axis=1) & (owner >= 0) & (adr >= 0))
+        if len(k) == 0:
+            return out, normal
+        dim = con.dim[:n][k]
+        f3 = np.zeros((len(k), 3))  # normal, tangents
+        efc = self.data.efc_force
+        for i in range(3):
+            has = dim > i
+            f3[has, i] = efc[adr[k][has] + i]
+        frames = con.frame[:n][k].reshape(-1, 3, 3)  # rows: normal, tangents (world)
+        # on geom2 from geom1 (MuJoCo's normal points geom1 to geom2): signed to the object
+        sign = np.where(on_object[k, 1], 1.0, -1.0)[:, None]
+        # summed per finger: a (fingers, contacts) incidence matrix, one product each
+        onehot = (owner[k][None] == np.arange(nf)[:, None]).astype(float)
+        out = onehot @ (sign * np.einsum("kji,kj->ki", frames, f3))
+        normal = onehot @ (sign * frames[:, 0])
         norm = np.linalg.norm(normal, axis=1, keepdims=True)
         return out, np.divide(normal, norm, out=np.zeros_like(normal), where=norm > 0)

@@ -9,7 +9,11 @@ the perturbed scene's joint and object states, which is what its sensors would m
 """
 from __future__ import annotations
 
+import copy
+import hashlib
 import json
+import pickle
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any, Mapping
@@ -52,6 +56,13 @@ class Setup:
         return cls(dict(task), dict(obj), dict(params), dict(arrays),
                    hand, np.asarray(meta["base_pos"], float),
                    np.asarray(meta["base_quat"], float), list(meta["contact_mu"]))
+
+    def digest(self) -> str:
+        """What the controller set up on the nominal model depends on, as one hash."""
+        return hashlib.sha256(pickle.dumps(
+            (self.task, self.obj, self.params, self.hand, self.contact_mu,
+             self.base_pos.tobytes(), self.base_quat.tobytes(),
+             sorted((k, np.asarray(v).tobytes()) for k, v in self.plan.items())))).hexdigest()
 
     def with_params(self, params: Mapping[str, Any]) -> "Setup":
         return Setup(self.task, self.obj, dict(params), self.plan, self.hand, self.base_pos,
@@ -119,6 +130,27 @@ def controller(scene: Scene, plan: Mapping[str, np.ndarray], params: Mapping[str
     return ctl
 
 
+#: controllers set up on the nominal model, per setup digest, in this process: every
+#: perturbed run of a batch starts from a copy of the same one (its squeeze programme, one
+#: cone programme per plan frame, solved once)
+_NOMINAL: "OrderedDict[str, Track | ObjectImpedance]" = OrderedDict()
+NOMINAL_KEPT = 4
+
+
+def nominal_controller(setup: Setup, nominal_scene: Scene | None = None
+                       ) -> Track | ObjectImpedance:
+    """A fresh controller (its state at rest) set up on the nominal scene of ``setup``."""
+    key = setup.digest()
+    if key not in _NOMINAL:
+        scene = nominal_scene if nominal_scene is not None else scene_for(setup)[1]
+        _NOMINAL[key] = controller(scene, setup.plan, setup.params, float(setup.task["mu"]),
+                                   setup.contact_mu)
+        while len(_NOMINAL) > NOMINAL_KEPT:
+            _NOMINAL.popitem(last=False)
+    _NOMINAL.move_to_end(key)
+    return copy.deepcopy(_NOMINAL[key])
+
+
 class NoisyDrives:
     """A controller's torques plus white noise of ``std`` (nq,) N m at every step."""
 
@@ -175,13 +207,8 @@ def execute(setup: Setup, p: Perturbation | None = None, record_every: int = 10
     """Run the plan under a perturbation: (outcome, record, spec, scene, controller). The
     record's times are the plan's."""
     params, plan = setup.params, setup.plan
-    mu = float(setup.task["mu"])
-    _, nominal_scene = scene_for(setup)
-    ctl = controller(nominal_scene, plan, params, mu, setup.contact_mu)
-    if p is None:
-        spec, scene = _, nominal_scene
-    else:
-        spec, scene = scene_for(setup, p)
+    spec, scene = scene_for(setup, p)
+    ctl = nominal_controller(setup, scene if p is None else None)
     drive = (NoisyDrives(ctl, p.torque_noise * scene.hand.tau_max, p.noise_seed)
              if p is not None and p.torque_noise > 0 else ctl)
     t_plan = plan["t"]

@@ -8,6 +8,12 @@ actuators over the plan's duration; the run is then judged against the planned o
 success is a final error within 5 mm and 5 deg, a largest error within 15 mm and 15 deg, and
 no drop. A run that misses fails the stage with its cause (dropped, torque saturation, finger
 collision, slip).
+
+Beside the nominal run, the first ``profile.simulate.perturbed`` draws of the held-out
+perturbation set (the ``robustness`` group, the robustness stage's draws) are run with the
+same controller, set up on the nominal model and not told: their success rate, error
+percentiles, failure causes and the worst draw's cause are reported (``success_rate``,
+``perturbed_*``), not judged. They run on the run's Dask cluster when it has one.
 """
 from __future__ import annotations
 
@@ -23,6 +29,9 @@ from stages.hands.morphology import Hand
 from stages.nodes import stage_nodes
 from stages.sim.controllers import Track
 from stages.sim.impedance import ObjectImpedance
+from stages.sim import robust
+from stages.sim.evaluate import trials
+from stages.sim.perturb import n_links
 from stages.sim.trial import Setup, execute, object_model
 from stages.simulate import plots
 from stages.viz.hand_scene import write_scene
@@ -42,7 +51,9 @@ def run(ctx: Any) -> dict[str, Any]:
     hand = Hand.from_dict(setup.hand)
     obj = object_model(obj_cfg)
     base_p, base_q = setup.base_pos, setup.base_quat
+    t_trial = time.perf_counter()
     res, sim, spec, scene, ctl = execute(setup, None, int(budget["record_every"]))
+    t_trial = time.perf_counter() - t_trial
     # at rest (every coordinate at 0, within its range) no two parts of the hand touch
     scene.set_hand(np.clip(np.zeros(hand.nq), hand.q_min, hand.q_max))
     mujoco.mj_forward(scene.model, scene.data)
@@ -76,13 +87,44 @@ def run(ctx: Any) -> dict[str, Any]:
                                **controller_metrics(ctl, sim),
                                "rest_hand_contacts": rest_contacts,
                                "simulated_seconds": float(sim["t"][-1] - sim["t"][0]),
+                               "trial_seconds": t_trial,
                                "seconds": time.perf_counter() - t0}
-    metrics["real_time_factor"] = metrics["simulated_seconds"] / max(metrics["seconds"], 1e-9)
+    # the trial's: simulated time (the settle included) over its wall time
+    metrics["real_time_factor"] = ((metrics["simulated_seconds"] + float(params["settle"]))
+                                   / max(t_trial, 1e-9))
+    metrics.update(perturbed(ctx, setup, hand, int(budget["perturbed"])))
     if not res["success"]:
         metrics["status"] = "failed"
         raise StageFailed(f"simulated run falls short: {res['cause']}", metrics)
     metrics["status"] = "ok"
     return metrics
+
+
+def perturbed(ctx: Any, setup: Setup, hand: Hand, n: int) -> dict[str, Any]:
+    """The first n draws of the held-out perturbation set run as the nominal one was: the
+    success rate, the figures of robust.summary (prefixed ``perturbed_``) and the cause of
+    the worst draw (the largest error over the bar; a failed one before a successful one)."""
+    if n == 0:
+        return {}
+    from omegaconf import OmegaConf
+
+    cfg = OmegaConf.to_container(ctx.cfg.robustness, resolve=True)
+    ps = robust.perturbation_set({**cfg, "samples": max(int(cfg["samples"]), n)},
+                                 n_links(hand))[:n]
+    t0 = time.perf_counter()
+    with trials(setup, ctx.dask, small=True) as evaluate:
+        ctx.log(f"{n} perturbed runs on {evaluate.where}")
+        outs = evaluate([setup.params] * n, ps)
+    worst = max(outs, key=lambda o: (not o["success"], robust.run_error(o, cap=False)))
+    out = {"success_rate": float(np.mean([bool(o["success"]) for o in outs])),
+           **robust.summary(outs, prefix="perturbed_"),
+           "perturbed_worst_cause": worst["cause"] if not worst["success"] else "",
+           "perturbed_seconds": time.perf_counter() - t0}
+    del out["perturbed_success_rate"]
+    ctx.write_json("perturbed.json", {"runs": [
+        {"perturbation": p.axis_values(), "success": o["success"], "cause": o["cause"]}
+        for p, o in zip(ps, outs)]})
+    return out
 
 
 def controller_meta(ctl: Track | ObjectImpedance) -> dict[str, Any]:

@@ -50,8 +50,9 @@ stages:
   simulate:
     _target_: stages.simulate.run
     needs: [whole_hand]
-    reads: [task, object, stage.simulate, profile.simulate]
-    summary: [success, position_error_max, orientation_error_max_deg, torque_ratio_max]
+    reads: [task, object, stage.simulate, profile.simulate, robustness]
+    summary: [success, success_rate, position_error_max, orientation_error_max_deg,
+              torque_ratio_max]
 # what a sweep optimises unless `objective=<stage>.<metric>` says otherwise: the hand's joint
 # count (its provider's metric; fewer joints, a simpler hand; minimise, Optuna's default
 # direction). Runs that stop before the hand stage have no default objective.

@@ -31,6 +31,9 @@ grasp_quality:
   exact_every: 4
 simulate:
   # the record keeps every record_every-th simulation step (1 ms)
+  # perturbed runs beside the nominal one (the first draws of the robustness group's
+  # held-out set); their success rate is reported, not judged
+  perturbed: 8
   record_every: 10
 refine:
   samples: 2

@@ -33,6 +33,9 @@ grasp_quality:
   exact_every: 1
 simulate:
   # the record keeps every record_every-th simulation step (1 ms)
+  # perturbed runs beside the nominal one (the first draws of the robustness group's
+  # held-out set); their success rate is reported, not judged
+  perturbed: 16
   record_every: 5
 refine:
   # the training draws each candidate runs on (apart from the robustness set it is judged on),
