@@ -107,8 +107,43 @@ def test_the_cone_scale_is_the_largest_that_keeps_every_force_inside():
     F = np.array([[0.0, 1.0, 0.0]])
     assert cone_scale(f, F, n, 2.0) == 1.0
     a = cone_scale(f, F, n, 0.5)  # |a| <= 0.5: exactly half the correction
-    assert 0.5 - 1e-3 <= a <= 0.5
+    assert a == pytest.approx(0.5, rel=1e-9) and a <= 0.5
     assert cone_scale(np.array([[1.0, 1.0, 0.0]]), F, n, 0.5) == 0.0  # outside already
+    # on the edge, and a correction that first moves it inside, then out the other side
+    edge = np.array([[1.0, -0.5, 0.0]])
+    assert cone_scale(edge, F, n, 0.5) == 1.0  # to the other edge, exactly
+    assert cone_scale(edge, 2 * F, n, 0.5) == pytest.approx(0.5, rel=1e-9)
+
+
+def test_the_cone_scale_is_what_a_fine_bisection_finds():
+    """The closed form against a bisection to 2^-40 on random grasps: forces inside their
+    cones, corrections that may leave them (through the side or past the apex)."""
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        N, mu = int(rng.integers(2, 5)), float(rng.uniform(0.2, 1.0))
+        n = rng.normal(size=(N, 3))
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        t = rng.normal(size=(N, 3))
+        t -= np.einsum("ij,ij->i", t, n)[:, None] * n
+        t /= np.linalg.norm(t, axis=1, keepdims=True)
+        fn = rng.uniform(0.1, 2.0, N)
+        f = fn[:, None] * n + (rng.uniform(0, 0.99, N) * mu * fn)[:, None] * t
+        F = rng.normal(scale=rng.choice([0.1, 1.0, 5.0]), size=(N, 3))
+
+        def inside(a):
+            g = f + a * F
+            gn = np.einsum("ij,ij->i", g, n)
+            return np.all(np.linalg.norm(g - gn[:, None] * n, axis=1) <= mu * gn)
+
+        lo, hi = 0.0, 1.0
+        if inside(1.0):
+            lo = 1.0
+        else:
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if inside(mid) else (lo, mid)
+        a = cone_scale(f, F, n, mu)
+        assert a == pytest.approx(lo, abs=1e-9) and inside(a)
 
 
 def test_the_integral_takes_out_the_offset_that_the_joint_pd_leaves():

@@ -191,46 +191,67 @@ def pinch(f: np.ndarray, x: np.ndarray, n: np.ndarray, mu: float, limit: float,
     harder than the least it needs: margin against the slip the correction is there to
     prevent. Each push is at most ``limit`` (N)."""
     out = np.zeros_like(f)
-    if len(f) < 2:
-        return out
+    N = len(f)
+    fn = np.einsum("ij,ij->i", f, n)
+    if N < 2 or np.all(np.linalg.norm(f - fn[:, None] * n, axis=1) <= mu * fn):
+        return out  # every force inside its cone already
+    # u[i, j]: the unit vector from finger i to finger j; along[i, j]: how much of a push
+    # towards j is normal at i (never j = i)
+    u = x[None] - x[:, None]
+    d = np.linalg.norm(u, axis=2)
+    np.fill_diagonal(d, np.inf)
+    u = u / d[..., None]
+    along = np.einsum("ijk,ik->ij", u, n)
+    np.fill_diagonal(along, -np.inf)
+    j = np.argmax(along, axis=1)
+    i = np.arange(N)
+    best = along[i, j]
     for _ in range(rounds):
         g = f + out
         gn = np.einsum("ij,ij->i", g, n)
         gt = np.linalg.norm(g - gn[:, None] * n, axis=1)
         lack = gt / mu - gn
-        for i in np.flatnonzero(lack > 0):
-            u = x - x[i]
-            d = np.linalg.norm(u, axis=1)
-            d[i] = np.inf
-            u = u / d[:, None]
-            along = u @ n[i]  # how much of a push towards j is normal at i
-            along[i] = -np.inf
-            j = int(np.argmax(along))
-            if along[j] < 0.3:
-                continue
-            lam = min(lack[i] / along[j], limit)
-            out[i] += lam * u[j]
-            out[j] -= lam * u[j]
+        push = (lack > 0) & (best >= 0.3)
+        if not push.any():
+            break
+        lam = np.minimum(lack[push] / best[push], limit)[:, None] * u[i[push], j[push]]
+        out[i[push]] += lam
+        np.add.at(out, j[push], -lam)
     return out
 
 
-def cone_scale(f: np.ndarray, F: np.ndarray, n: np.ndarray, mu: float, iters: int = 10
-               ) -> float:
+def cone_scale(f: np.ndarray, F: np.ndarray, n: np.ndarray, mu: float) -> float:
     """The largest a in [0, 1] with every f_i + a F_i inside the cone |f_t| <= mu f_n about
-    the inward normal n_i (bisection; 0 if some f_i is outside already)."""
-    def inside(a: float) -> bool:
-        g = f + a * F
-        gn = np.einsum("ij,ij->i", g, n)
-        gt = np.linalg.norm(g - gn[:, None] * n, axis=1)
-        return bool(np.all(gt <= mu * gn))
+    the inward normal n_i (0 if some f_i is outside already).
 
-    if inside(1.0):
+    h_i(a) = mu g_n(a) - |g_t(a)| along g = f_i + a F_i is concave, so where h_i(0) >= 0 the
+    a that keep force i inside form one interval [0, a_i]; a_i < 1 is where h_i first
+    vanishes: a root of |g_t(a)|^2 - mu^2 g_n(a)^2 (a quadratic) with g_n(a) >= 0, the
+    larger one in [0, 1] (a root at 0 is a force on the cone's edge that the correction
+    then moves inside)."""
+    fn, Fn = np.einsum("ij,ij->i", f, n), np.einsum("ij,ij->i", F, n)
+    ft, Ft = f - fn[:, None] * n, F - Fn[:, None] * n
+
+    def h(a: float | np.ndarray) -> np.ndarray:
+        return mu * (fn + a * Fn) - np.linalg.norm(ft + np.multiply.outer(a, Ft), axis=-1)
+
+    if np.all(h(1.0) >= 0.0):
         return 1.0
-    if not inside(0.0):
+    if not np.all(h(0.0) >= 0.0):
         return 0.0
-    lo, hi = 0.0, 1.0
-    for _ in range(iters):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if inside(mid) else (lo, mid)
-    return lo
-
+    A = np.einsum("ij,ij->i", Ft, Ft) - mu * mu * Fn * Fn
+    B = 2.0 * (np.einsum("ij,ij->i", ft, Ft) - mu * mu * fn * Fn)
+    C = np.einsum("ij,ij->i", ft, ft) - mu * mu * fn * fn
+    a_max = 1.0
+    for k in np.flatnonzero(h(1.0) < 0.0):
+        if abs(A[k]) < 1e-12 * max(abs(B[k]), abs(C[k]), 1e-300):
+            roots = np.array([-C[k] / B[k]])
+        else:
+            disc = np.sqrt(max(B[k] * B[k] - 4.0 * A[k] * C[k], 0.0))
+            roots = np.array([(-B[k] - disc) / (2.0 * A[k]), (-B[k] + disc) / (2.0 * A[k])])
+        roots = roots[(roots >= 0.0) & (roots <= 1.0) & (fn[k] + roots * Fn[k] >= 0.0)]
+        # where h_i crosses zero downwards; shrunk by a hair so that rounding never leaves
+        # the force outside
+        a_k = float(roots.max()) if len(roots) else 0.0
+        a_max = min(a_max, a_k * (1.0 - 1e-12))
+    return a_max
