@@ -6,8 +6,10 @@ cluster, through ``worker_client`` (the job's thread leaves the worker's pool wh
 waits, so the cluster's slots run the trials); in a process with a Dask client already
 (a script under ``distributed.Client``) on that client; else on the cluster the ``dask``
 config node names: an existing scheduler's address, or a local cluster of ``workers``
-processes that lives as long as the stage (or, for a small batch that would wait longer for
-the cluster to start than for its runs, in this process). Every trial is a pure function of its inputs,
+processes that lives as long as the stage. A small batch (a simulation's few perturbed runs)
+runs on a client already there, else in this process: inside a Dask job the cluster's other
+slots are busy with other jobs, and outside one a new cluster would take longer to start
+than the runs. Every trial is a pure function of its inputs,
 so where it ran never changes a result, and a worker lost mid-batch only costs time: the
 scheduler runs its tasks again elsewhere (``distributed.scheduler.allowed-failures``).
 """
@@ -57,10 +59,16 @@ class InProcess:
 def trials(setup: Setup, dask: Mapping[str, Any] | None = None, small: bool = False
            ) -> Iterator[Batch | InProcess]:
     """Runs of ``setup`` on Dask for as long as the context lives (see the module);
-    ``small``: without a cluster already there, in this process rather than on a new one."""
+    ``small``: on a client already there, else in this process (see the module)."""
     from pipeline.cluster import current, dask_client
 
     kind, found = current()
+    if kind == "worker" and small:
+        # a sweep's or the regression's job: the cluster's other slots run other jobs, and a
+        # job that leaves its slot while it waits lets another job into its process, whose
+        # log and run records are the job's own
+        yield InProcess(setup)
+        return
     if kind == "worker":
         from distributed import worker_client
 

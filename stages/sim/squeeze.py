@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
+# loaded with the module, by the stages that simulate, not inside a timed trial
+import cvxpy as cp
 import numpy as np
 
 from stages.geometry import so3
@@ -20,8 +22,6 @@ class Squeeze:
     """The programme for N hand contacts, built once (its data are cvxpy parameters)."""
 
     def __init__(self, n: int):
-        import cvxpy as cp
-
         self.n = n
         self.F = cp.Variable((n, 3))
         self.P = [cp.Parameter((3, 3)) for _ in range(n)]  # tangential projectors

@@ -13,7 +13,8 @@ Beside the nominal run, the first ``profile.simulate.perturbed`` draws of the he
 perturbation set (the ``robustness`` group, the robustness stage's draws) are run with the
 same controller, set up on the nominal model and not told: their success rate, error
 percentiles, failure causes and the worst draw's cause are reported (``success_rate``,
-``perturbed_*``), not judged. They run on the run's Dask cluster when it has one.
+``perturbed_*``), not judged. They run on the process's Dask client when it has one, else
+in the stage's process (stages.sim.evaluate).
 """
 from __future__ import annotations
 
