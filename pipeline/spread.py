@@ -80,6 +80,17 @@ def run_variant(name: str, tasks: Sequence[str], overrides: Sequence[str],
     return json.loads(results.read_text())
 
 
+def _ran(state: str | None) -> str | None:
+    # a stage found in a cache ran as surely as one computed (regress.compare's rule): a
+    # warm reference against cold variants differs in no verdict
+    return "ok" if state in ("computed", "cached") else state
+
+
+def _verdicts(records: dict[str, dict]) -> dict[str, tuple]:
+    return {n: (_ran(r.get("state")), r.get("status"), r.get("reason"))
+            for n, r in records.items()}
+
+
 def task_spread(ref: dict, runs: dict[str, dict], ignore: Sequence[str] = ()
                 ) -> dict[str, Any]:
     """One task's record: the spread of each numeric figure over the variants, whether each
@@ -91,11 +102,11 @@ def task_spread(ref: dict, runs: dict[str, dict], ignore: Sequence[str] = ()
     identical: dict[str, bool] = {}
     for name, r in runs.items():
         same = True
-        if r["records"] != ref["records"]:
+        if _verdicts(r["records"]) != _verdicts(ref["records"]):
             same = False
             for n, rec in ref["records"].items():
                 got = r["records"].get(n, {}).get("state")
-                if got != rec["state"]:
+                if _ran(got) != _ran(rec["state"]):
                     unstable.setdefault(f"{n}.state", {"reference": rec["state"]})[name] = got
         for key, want in ref["metrics"].items():
             if any(fnmatch.fnmatch(key, p) for p in ignore):

@@ -126,6 +126,10 @@ def test_the_spread_is_the_largest_distance_from_the_reference_over_the_variants
     assert only["identical"] == {"pinned_other_machine": True}
     assert "s.seconds" not in only["spread"]
     assert out["unstable"] == {"s.ok": {"reference": True, "native": False}}
+    # a stage found in the reference's cache ran as the variant's computed one did
+    warm = {"s": {**rec["s"], "state": "cached"}}
+    assert task_spread({**ref, "records": warm}, {"pinned": same})["identical"] == \
+        {"pinned": True}
     failed = {"metrics": {"s.x": 1.0}, "records": {"s": {**rec["s"], "state": "failed"}}}
     out = task_spread(ref, {"broken": failed})
     assert out["unstable"]["s.state"] == {"reference": "computed", "broken": "failed"}
