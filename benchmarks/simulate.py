@@ -37,7 +37,8 @@ def stepping_rtf(cfg, whole_hand: Path, sim_dir: Path) -> float:
     from stages.sim.trial import Setup, scene_for
 
     c = OmegaConf.to_container(cfg, resolve=True)
-    setup = Setup.from_entry(c["task"], c["object"], c["stage"]["simulate"], Entry("whole_hand", whole_hand.name, whole_hand))
+    entry = Entry("whole_hand", whole_hand.name, whole_hand)
+    setup = Setup.from_entry(c["task"], c["object"], c["stage"]["simulate"], entry)
     _, scene = scene_for(setup)
     with np.load(sim_dir / "artifact.npz") as z:
         t, tau = z["t"], z["joint_torque"]

@@ -37,9 +37,7 @@ def run(ctx: Any) -> dict[str, Any]:
     arrays = robust.arrays(outs, ps)
     ctx.save_arrays(**arrays)
     ctx.meta.update(axes=list(AXES), controller=params["controller"])
-    ctx.write_json("runs.json", {"runs": [
-        {"perturbation": p.axis_values(), "success": o["success"], "cause": o["cause"]}
-        for p, o in zip(ps, outs)]})
+    ctx.write_json("runs.json", robust.runs_record(outs, ps))
     success_by_axis(ctx.path("robustness.png"), {"nominal settings": arrays},
                     f"{task['name']} ({params['controller']})", (MAX_POS_TOL, MAX_ROT_TOL_DEG))
     return {**robust.summary(outs), "controller": params["controller"],

@@ -13,6 +13,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from stages.sim.loop import step_grid, step_index
 from stages.sim.object_feedback import ObjectFeedback
 
 
@@ -94,11 +95,11 @@ class Track:
         """q_ref, qd_ref and the fed-forward torque at t, from the plan sampled once at every
         step dt over its span (times off that grid are interpolated as they come)."""
         if self._grid is None or self._grid[0] != dt:
-            ts = dt * np.arange(int(np.ceil(self.q.t[-1] / dt)) + 2)
+            ts = step_grid(self.q.t[-1], dt)
             q, qd, qdd = self.q.sample(ts)
             self._grid = (dt, q, qd, self.tau.sample(ts)[0] + self.inertia * qdd)
-        k = int(round(t / dt))
-        if 0 <= k < len(self._grid[1]) and abs(t - k * dt) < 1e-9:
+        k = step_index(t, dt, len(self._grid[1]))
+        if k is not None:
             return self._grid[1][k], self._grid[2][k], self._grid[3][k]
         q_ref, qd_ref, qdd_ref = self.q.at(t)
         return q_ref, qd_ref, self.tau.at(t)[0] + self.inertia * qdd_ref

@@ -121,6 +121,18 @@ def simulate(scene: Scene, controller: Callable[[float, Scene], np.ndarray], dur
     return out
 
 
+def step_grid(t_end: float, dt: float) -> np.ndarray:
+    """The simulation's step times from 0 to past t_end, on which a controller samples its
+    plan once."""
+    return dt * np.arange(int(np.ceil(t_end / dt)) + 2)
+
+
+def step_index(t: float, dt: float, n: int) -> int | None:
+    """The index of t on a step grid of n times (step_grid), or None off it."""
+    k = int(round(t / dt))
+    return k if 0 <= k < n and abs(t - k * dt) < 1e-9 else None
+
+
 def touching(finger_force: np.ndarray) -> bool:
     """Whether a finger presses on the object (the recorded forces, n_fingers x 3)."""
     return bool((np.linalg.norm(finger_force, axis=1) > CONTACT_FORCE_MIN).any())

@@ -30,7 +30,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from stages.geometry import so3
-from stages.sim.loop import CONTACT_FORCE_MIN
+from stages.sim.loop import CONTACT_FORCE_MIN, step_grid, step_index
 
 
 #: singular values of the scaled grasp map below this fraction of the largest are dropped
@@ -117,10 +117,9 @@ class ObjectFeedback:
                                                             np.ndarray, int]:
         # the plan sampled once at every simulation step (updates fall on that grid)
         if self._grid is None or self._grid[0] != dt:
-            ts = dt * np.arange(int(np.ceil(self.t[-1] / dt)) + 2)
-            self._grid = (dt, *self.references(ts))
-        k = int(round(t / dt))
-        if 0 <= k < len(self._grid[1]) and abs(t - k * dt) < 1e-9:
+            self._grid = (dt, *self.references(step_grid(self.t[-1], dt)))
+        k = step_index(t, dt, len(self._grid[1]))
+        if k is not None:
             g = self._grid
             return g[1][k], g[2][k], g[3][k], g[4][k], int(g[5][k])
         return self.reference(t)

@@ -76,6 +76,13 @@ def arrays(outs: Sequence[Mapping[str, Any]], ps: Sequence[Perturbation]
     }
 
 
+def runs_record(outs: Sequence[Mapping[str, Any]], ps: Sequence[Perturbation]
+                ) -> dict[str, list]:
+    """Each run's perturbation (one figure per axis), verdict and cause, for a JSON file."""
+    return {"runs": [{"perturbation": p.axis_values(), "success": o["success"],
+                      "cause": o["cause"]} for p, o in zip(ps, outs)]}
+
+
 def summary(outs: Sequence[Mapping[str, Any]], prefix: str = "") -> dict[str, Any]:
     """Success rate, error percentiles (p50, p90, max) and the count of each failure
     cause."""

@@ -117,14 +117,11 @@ def perturbed(ctx: Any, setup: Setup, hand: Hand, n: int) -> dict[str, Any]:
         ctx.log(f"{n} perturbed runs on {evaluate.where}")
         outs = evaluate([setup.params] * n, ps)
     worst = max(outs, key=lambda o: (not o["success"], robust.run_error(o, cap=False)))
-    out = {"success_rate": float(np.mean([bool(o["success"]) for o in outs])),
-           **robust.summary(outs, prefix="perturbed_"),
+    figures = robust.summary(outs, prefix="perturbed_")
+    out = {"success_rate": figures.pop("perturbed_success_rate"), **figures,
            "perturbed_worst_cause": worst["cause"] if not worst["success"] else "",
            "perturbed_seconds": time.perf_counter() - t0}
-    del out["perturbed_success_rate"]
-    ctx.write_json("perturbed.json", {"runs": [
-        {"perturbation": p.axis_values(), "success": o["success"], "cause": o["cause"]}
-        for p, o in zip(ps, outs)]})
+    ctx.write_json("perturbed.json", robust.runs_record(outs, ps))
     return out
 
 
