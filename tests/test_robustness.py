@@ -28,7 +28,7 @@ ARGS = ["task=sphere_translate", "profile=ci", "pipeline=robust", "robustness.sa
 @pytest.fixture(scope="module")
 def robust_run(tmp_path_factory, catalogue_outputs):
     """The robust DAG as a one-job sweep on the Dask launcher: the job's robustness and
-    refine runs go to the sweep's own cluster. (The run, the arguments of a single run of
+    refine runs stay in the job's process. (The run, the arguments of a single run of
     the same config.)"""
     import subprocess
 
@@ -66,9 +66,9 @@ def _same(a: dict, b: dict) -> None:
 
 def test_a_refinement_is_seeded_cached_and_judged_on_held_out_draws(robust_run):
     run, args, log = robust_run
-    # inside a sweep, on the sweep's cluster
-    assert "2 perturbed runs on the cluster of this Dask job" in log, log[-2000:]
-    assert "on 2 draws, on the cluster of this Dask job" in log, log[-2000:]
+    # inside a sweep, in the job's own process
+    assert "2 perturbed runs in this process, one after the other" in log, log[-2000:]
+    assert "on 2 draws, in this process, one after the other" in log, log[-2000:]
     rb, ref = run.stages["robustness"], run.stages["refine"]
     assert rb.ok and ref.ok, (rb.reason, ref.reason)
     m = ref.metrics

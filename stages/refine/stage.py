@@ -88,7 +88,7 @@ def run(ctx: Any) -> dict[str, Any]:
     n_train = len(train)
     with trials(setup, ctx.dask) as evaluate:
         ctx.log(f"{budget['generations']} generations of {budget['popsize']} candidates on "
-                f"{n_train} draws, on {evaluate.where}")
+                f"{n_train} draws, {evaluate.where}")
         cost_nominal = rate_nominal = None
         for g in range(int(budget["generations"])):
             with stream:

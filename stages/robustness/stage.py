@@ -32,7 +32,7 @@ def run(ctx: Any) -> dict[str, Any]:
     setup = Setup.from_entry(task, obj, params, ctx.inputs["whole_hand"])
     ps = robust.perturbation_set(cfg, n_links(Hand.from_dict(setup.hand)))
     with trials(setup, ctx.dask) as evaluate:
-        ctx.log(f"{len(ps)} perturbed runs on {evaluate.where}")
+        ctx.log(f"{len(ps)} perturbed runs {evaluate.where}")
         outs = evaluate([params] * len(ps), ps)
     arrays = robust.arrays(outs, ps)
     ctx.save_arrays(**arrays)

@@ -1,17 +1,18 @@
 """Many simulated runs at once on Dask: a batch of (controller settings, perturbation) pairs,
 each one ``run_trial`` task.
 
-Where they run: inside a Dask worker (a sweep's job, the regression) on that worker's own
-cluster, through ``worker_client`` (the job's thread leaves the worker's pool while it
-waits, so the cluster's slots run the trials); in a process with a Dask client already
-(a script under ``distributed.Client``) on that client; else on the cluster the ``dask``
-config node names: an existing scheduler's address, or a local cluster of ``workers``
-processes that lives as long as the stage. A small batch (a simulation's few perturbed runs)
-runs on a client already there, else in this process: inside a Dask job the cluster's other
-slots are busy with other jobs, and outside one a new cluster would take longer to start
-than the runs. Every trial is a pure function of its inputs,
-so where it ran never changes a result, and a worker lost mid-batch only costs time: the
-scheduler runs its tasks again elsewhere (``distributed.scheduler.allowed-failures``).
+Where they run: in a process with a Dask client already (a script under
+``distributed.Client``) on that client; inside a Dask worker (a sweep's job, the
+regression) in the job's own process, one after the other: the cluster's other slots are
+busy with the sweep's other jobs, and a job that left its slot while it waited for its
+trials (``worker_client``) would let another job into its process, whose log and run
+records would then mix with its own; else on the cluster the ``dask`` config node names: an
+existing scheduler's address, or a local cluster of ``workers`` processes that lives as long
+as the stage. A small batch (a simulation's few perturbed runs) without a client runs in
+this process: a new cluster would take longer to start than the runs. Every trial is a pure
+function of its inputs, so where it ran never changes a result, and a worker lost mid-batch
+only costs time: the scheduler runs its tasks again elsewhere
+(``distributed.scheduler.allowed-failures``).
 """
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ def _trial(setup: Setup, params: Mapping[str, Any], p: Perturbation) -> dict[str
 
 class Batch:
     """Runs of one setup on a Dask client: ``batch(settings, perturbations)`` is one outcome
-    per (settings, perturbation) pair, in their order; ``where`` says which cluster."""
+    per (settings, perturbation) pair, in their order; ``where`` says where they run."""
 
     def __init__(self, client: Any, setup: Setup, where: str) -> None:
         self.client, self.setup, self.where = client, setup, where
@@ -45,7 +46,7 @@ class Batch:
 class InProcess:
     """The same batch, run one after the other in this process."""
 
-    where = "this process"
+    where = "in this process, one after the other"
 
     def __init__(self, setup: Setup) -> None:
         self.setup = setup
@@ -63,20 +64,12 @@ def trials(setup: Setup, dask: Mapping[str, Any] | None = None, small: bool = Fa
     from pipeline.cluster import current, dask_client
 
     kind, found = current()
-    if kind == "worker" and small:
-        # a sweep's or the regression's job: the cluster's other slots run other jobs, and a
-        # job that leaves its slot while it waits lets another job into its process, whose
-        # log and run records are the job's own
+    if kind == "worker":
+        # a sweep's or the regression's job (see the module)
         yield InProcess(setup)
         return
-    if kind == "worker":
-        from distributed import worker_client
-
-        with worker_client() as client:
-            yield Batch(client, setup, "the cluster of this Dask job")
-        return
     if kind == "client":
-        yield Batch(found, setup, "this process's Dask client")
+        yield Batch(found, setup, "on this process's Dask client")
         return
 
     dask = dict(dask or {})
@@ -85,5 +78,5 @@ def trials(setup: Setup, dask: Mapping[str, Any] | None = None, small: bool = Fa
         yield InProcess(setup)
         return
     with dask_client(address, workers) as client:
-        yield Batch(client, setup, f"the scheduler at {address}" if address
-                    else f"a local cluster of {workers} worker processes")
+        yield Batch(client, setup, f"on the scheduler at {address}" if address
+                    else f"on a local cluster of {workers} worker processes")

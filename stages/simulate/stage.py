@@ -114,7 +114,7 @@ def perturbed(ctx: Any, setup: Setup, hand: Hand, n: int) -> dict[str, Any]:
                                  n_links(hand))[:n]
     t0 = time.perf_counter()
     with trials(setup, ctx.dask, small=True) as evaluate:
-        ctx.log(f"{n} perturbed runs on {evaluate.where}")
+        ctx.log(f"{n} perturbed runs {evaluate.where}")
         outs = evaluate([setup.params] * n, ps)
     worst = max(outs, key=lambda o: (not o["success"], robust.run_error(o, cap=False)))
     figures = robust.summary(outs, prefix="perturbed_")
