@@ -10,6 +10,8 @@ import pytest
 
 from tests.conftest import REPO, cli_batch, env_with, pipeline_args, run_pipeline_cli
 
+pytestmark = pytest.mark.smoke
+
 CASES = [
     (["task=nope"], "task"),
     (["object.mass=abc"], "object.mass"),

@@ -20,11 +20,11 @@ import pytest
 
 from tests.conftest import REPO
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.smoke]
 
 #: what the checkout holds that is not source
-_NOT_SOURCE = shutil.ignore_patterns(".git", ".venv", "outputs", "multirun", "build", "dist",
-                                     "__pycache__", "*.egg-info", ".pytest_cache")
+_NOT_SOURCE = shutil.ignore_patterns(".git", ".venv", ".venv-*", "outputs", "multirun", "build",
+                                     "dist", "__pycache__", "*.egg-info", ".pytest_cache")
 
 
 def _env() -> dict[str, str]:

@@ -24,7 +24,8 @@ def arrays(entry: Path) -> dict:
         return {k: z[k] for k in z.files}
 
 
-@pytest.mark.parametrize("task,hand", [("ball_rotate", "designed"), ("egg_rotate", "karlsruhe")])
+@pytest.mark.parametrize("task,hand", [
+    pytest.param("ball_rotate", "designed", marks=pytest.mark.smoke), ("egg_rotate", "karlsruhe")])
 def test_simulated_run_follows_the_plan_and_says_so_in_its_artifacts(catalogue_outputs, task,
                                                                       hand):
     cfg = compose_config([f"task={task}", f"hand={hand}", "profile=ci",
