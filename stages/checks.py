@@ -74,5 +74,12 @@ def bars(config: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
                      ("separation_min", ">=", 2.0 * tip if tip is not None else None),
                      ("table_clearance_min", ">=", lim.get("table_clearance")),
                      ("contacts_allowed", "==", "n_contacts"))
+    from stages.hands.fabrication_check import FRAME_TOL, MASS_TOL, OVERLAP_TOL
+
+    fabricate = _rows("matches_model", ("frame_error_max", "<=", FRAME_TOL),
+                      ("overlap_outside_joints", "<=", OVERLAP_TOL),
+                      ("mass_ratio", ">=", 1.0 - MASS_TOL), ("mass_ratio", "<=", 1.0 + MASS_TOL),
+                      ("watertight", "==", True))
     return {"contacts": contacts, "floating": floating, "synthesis": synthesis,
-            "whole_hand": whole_hand, "simulate": simulate, "grasp_quality": grasp_quality}
+            "whole_hand": whole_hand, "simulate": simulate, "grasp_quality": grasp_quality,
+            "fabricate": fabricate}

@@ -282,6 +282,43 @@ class RefineParams:
 
 
 @dataclass
+class BoughtPart:
+    #: what the bill of materials calls it, and its mass (kg)
+    name: str = spec()
+    mass: float = spec(ge=0.0)
+
+
+@dataclass
+class BearingParams(BoughtPart):
+    #: its outer diameter and width (m), seated in the child's boss
+    outer_diameter: float = spec(gt=0.0)
+    width: float = spec(gt=0.0)
+
+
+@dataclass
+class ServoParams(BoughtPart):
+    #: stall torque (N m) and speed without load (rad/s), from its datasheet
+    torque: float = spec(gt=0.0)
+    speed: float = spec(gt=0.0)
+
+
+@dataclass
+class FabricateParams:
+    #: the joint shafts: diameter (m) and the density of their steel (kg/m^3)
+    shaft_diameter: float = spec(gt=0.0)
+    shaft_density: float = spec(gt=0.0)
+    bearing: BearingParams = spec()
+    #: the gap between the two halves of a joint (m)
+    clearance: float = spec(gt=0.0)
+    #: segments of a full circle in the solids
+    segments: int = spec(ge=12)
+    #: the drives' torque and speed over the peaks the plan and the simulations ask for
+    safety_factor: float = spec(ge=1.0)
+    #: the servos a drive is chosen from, the smallest that covers it
+    servos: List[ServoParams] = spec([], min_items=1)
+
+
+@dataclass
 class StageParams:
     motion: Optional[MotionParams] = None
     floating: Optional[FloatingParams] = None
@@ -291,6 +328,7 @@ class StageParams:
     contacts: Optional[ContactsParams] = None
     simulate: Optional[SimulateParams] = None
     refine: Optional[RefineParams] = None
+    fabricate: Optional[FabricateParams] = None
 
 
 @dataclass

@@ -33,6 +33,10 @@ CASES = [
     (["hand.kind=robotic"], "hand.kind"),
     (["stage.synthesis.on_short=maybe"], "stage.synthesis.on_short"),
     (["stage.grasp_quality.cone=round"], "stage.grasp_quality.cone"),
+    (["pipeline=fabricate", "stage.fabricate.safety_factor=0.5"],
+     "stage.fabricate.safety_factor"),
+    (["stage.fabricate.servos=[]"], "stage.fabricate.servos"),
+    (["stage.fabricate.bearing.outer_diameter=-0.006"], "stage.fabricate.bearing.outer_diameter"),
     # stage and profile nodes have schemas: types, ranges, non-empty schedules
     (["profile.motion.dt_scale=-2"], "profile.motion.dt_scale"),
     (["profile.motion.dt_scale=0"], "profile.motion.dt_scale"),

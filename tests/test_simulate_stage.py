@@ -81,8 +81,14 @@ def test_simulated_run_follows_the_plan_and_says_so_in_its_artifacts(catalogue_o
     held_out = robust.perturbation_set(OmegaConf.to_container(cfg.robustness, resolve=True),
                                        n_links(Hand.from_dict(json.loads(
                                            (plan_entry / "morphology.json").read_text()))))
+    hand = Hand.from_dict(json.loads((plan_entry / "morphology.json").read_text()))
     for r, p in zip(runs, held_out):
         assert r["perturbation"] == pytest.approx(p.axis_values())
+        # each run's drives: a peak per coordinate, within what the drives can give (the
+        # torque actuators' range); the nominal run's peaks from its own record
+        assert len(r["torque_peak"]) == len(r["speed_peak"]) == hand.nq
+        assert np.all(np.asarray(r["torque_peak"]) <= hand.tau_max * (1 + 1e-9))
+        assert np.all(np.asarray(r["speed_peak"]) >= 0.0)
     failed = [r["cause"] for r in runs if not r["success"]]
     assert (metrics["perturbed_worst_cause"] in failed) if failed else \
         metrics["perturbed_worst_cause"] == ""

@@ -23,6 +23,9 @@ from stages.geometry import so3
 from stages.geometry.shapes import Capsule
 from stages.hands.morphology import Hand
 
+#: the palm plate's thickness below the palm plane (m)
+PALM_THICKNESS = 0.004
+
 #: z to x: a capsule built along z, laid along the link's x axis
 _Z_TO_X = so3.to_matrix(so3.from_axis_angle(np.array([0.0, 1.0, 0.0]), np.pi / 2))
 
@@ -81,7 +84,7 @@ def to_urdf(hand: Hand) -> str:
             ET.SubElement(ET.SubElement(el, "geometry"), geom, **attrs)
 
     palm = ET.SubElement(robot, "link", name="palm")
-    t = 0.004
+    t = PALM_THICKNESS
     m_palm = hand.density * np.pi * hand.palm_radius**2 * t
     r2 = hand.palm_radius**2
     inertial(palm, m_palm, np.zeros(3),

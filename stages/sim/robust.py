@@ -33,6 +33,12 @@ def perturbation_set(cfg: Mapping[str, Any], n_links: int, stream: int = HELD_OU
                 latin=stream == TRAINING)
 
 
+def first_draws(cfg: Mapping[str, Any], n_links: int, n: int) -> list[Perturbation]:
+    """The first n draws of the held-out set (its first n whatever its size): the perturbed
+    runs a simulation makes beside its nominal one."""
+    return perturbation_set({**cfg, "samples": max(int(cfg["samples"]), n)}, n_links)[:n]
+
+
 def _seed(seed: int, stream: int) -> int:
     # one integer per (seed, stream), stable across numpy versions
     return int(np.random.SeedSequence([seed, stream]).generate_state(1)[0])
@@ -78,9 +84,12 @@ def arrays(outs: Sequence[Mapping[str, Any]], ps: Sequence[Perturbation]
 
 def runs_record(outs: Sequence[Mapping[str, Any]], ps: Sequence[Perturbation]
                 ) -> dict[str, list]:
-    """Each run's perturbation (one figure per axis), verdict and cause, for a JSON file."""
+    """Each run's perturbation (one figure per axis), verdict and cause, and the drives' peak
+    torque (N m) and speed (rad/s) per coordinate where the run went, for a JSON file."""
     return {"runs": [{"perturbation": p.axis_values(), "success": o["success"],
-                      "cause": o["cause"]} for p, o in zip(ps, outs)]}
+                      "cause": o["cause"],
+                      **{k: o[k] for k in ("torque_peak", "speed_peak") if k in o}}
+                     for p, o in zip(ps, outs)]}
 
 
 def summary(outs: Sequence[Mapping[str, Any]], prefix: str = "") -> dict[str, Any]:

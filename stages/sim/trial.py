@@ -226,13 +226,17 @@ OUTCOME_KEYS = ("success", "position_error_max", "position_error_final",
 
 def run_trial(setup: Setup, p: Perturbation | None = None, record_every: int = 10
               ) -> dict[str, Any]:
-    """One run's verdict (OUTCOME_KEYS and ``cause``); a controller that cannot be set up
-    for the plan is a failed run with that cause."""
+    """One run's verdict (OUTCOME_KEYS and ``cause``) and the drives' peak torque and speed
+    per coordinate; a controller that cannot be set up for the plan is a failed run with
+    that cause."""
     try:
-        res = execute(setup, p, record_every)[0]
+        res, sim = execute(setup, p, record_every)[:2]
     except StageFailed as err:
         return {**{k: (False if k in ("success", "dropped", "blow_up") else float("nan"))
                    for k in OUTCOME_KEYS}, "cause": str(err)}
     out = {k: res[k] for k in OUTCOME_KEYS}
     out["cause"] = res["cause"]
+    # what the drives gave, per hand coordinate, on the record (a servo's sizing)
+    out["torque_peak"] = np.abs(sim["tau"]).max(axis=0).tolist()
+    out["speed_peak"] = np.abs(sim["qd"]).max(axis=0).tolist()
     return out

@@ -110,8 +110,7 @@ def perturbed(ctx: Any, setup: Setup, hand: Hand, n: int) -> dict[str, Any]:
     from omegaconf import OmegaConf
 
     cfg = OmegaConf.to_container(ctx.cfg.robustness, resolve=True)
-    ps = robust.perturbation_set({**cfg, "samples": max(int(cfg["samples"]), n)},
-                                 n_links(hand))[:n]
+    ps = robust.first_draws(cfg, n_links(hand), n)
     t0 = time.perf_counter()
     with trials(setup, ctx.dask, small=True) as evaluate:
         ctx.log(f"{n} perturbed runs {evaluate.where}")

@@ -297,3 +297,23 @@ refine:
   error_weight: 0.2
   # seeds CMA-ES's sampling (the draws are seeded by the robustness node)
   seed: 0
+fabricate:
+  # the joints: a steel shaft through both bosses, fixed in the parent's, turning in a
+  # bearing seated in the child's (MR63: 3 mm bore, 6 mm outside, 2.5 mm wide)
+  shaft_diameter: 0.003
+  shaft_density: 7850.0
+  bearing: {name: MR63ZZ, outer_diameter: 0.006, width: 0.0025, mass: 0.0003}
+  # the gap between the two halves of a joint, for a printed part's tolerance (m)
+  clearance: 0.0003
+  segments: 48
+  # each drive sized for this multiple of the largest torque and speed that the plan, the
+  # nominal simulation and its perturbed runs ask of it
+  safety_factor: 1.5
+  # the servos a drive is chosen from (datasheet stall torque in N m, speed without load
+  # in rad/s, mass in kg): the lightest that covers the drive's need
+  servos:
+    - {name: SG90 micro servo (4.8 V), torque: 0.176, speed: 10.5, mass: 0.009}
+    - {name: MG90S metal-gear micro servo (6 V), torque: 0.216, speed: 13.1, mass: 0.0134}
+    - {name: Dynamixel XL330-M288-T (5 V), torque: 0.52, speed: 10.8, mass: 0.018}
+    - {name: Dynamixel XL430-W250-T (12 V), torque: 1.4, speed: 6.0, mass: 0.0572}
+    - {name: Dynamixel XM430-W350-T (12 V), torque: 4.1, speed: 4.8, mass: 0.082}
