@@ -53,9 +53,10 @@ def components(triangles: np.ndarray, n_vertices: int) -> int:
     return int(connected_components(g, directed=False)[0])
 
 
-def urdf_link_poses(urdf: Path, q_joint: dict[str, float]) -> tuple[dict[str, np.ndarray], Any]:
+def urdf_link_poses(urdf: Path, q_joint: dict[str, float]
+                    ) -> tuple[dict[str, np.ndarray], Any, Any]:
     """Every link frame (4x4, the root's frame) of the URDF at the named joint angles, by
-    pinocchio; and the model."""
+    pinocchio; and the model and its data at those angles (the joints' placements)."""
     import pinocchio as pin
 
     model = pin.buildModelFromUrdf(str(urdf))
@@ -69,7 +70,7 @@ def urdf_link_poses(urdf: Path, q_joint: dict[str, float]) -> tuple[dict[str, np
     for k, fr in enumerate(model.frames):
         if fr.type == pin.FrameType.BODY:
             out[fr.name] = data.oMf[k].homogeneous.copy()
-    return out, model
+    return out, model, data
 
 
 @dataclass
@@ -123,14 +124,7 @@ def check_export(part_files: Sequence[tuple[str, str, Path, Path]], urdf: Path,
     import manifold3d as m3d
 
     res = ExportCheck(parts=len(part_files))
-    poses, model = urdf_link_poses(urdf, q_joint)
-    import pinocchio as pin
-
-    data = model.createData()
-    q = pin.neutral(model)
-    for name, angle in q_joint.items():
-        q[model.joints[model.getJointId(name)].idx_q] = angle
-    pin.forwardKinematics(model, data, q)
+    poses, model, data = urdf_link_poses(urdf, q_joint)
     balls = [m3d.Manifold.sphere(r * 1e3, 48).translate(
         tuple(data.oMi[model.getJointId(name)].translation * 1e3)) for name, r in joints]
     near = m3d.Manifold.batch_boolean(balls, m3d.OpType.Add) if balls else None
