@@ -5,13 +5,9 @@ import logging
 import sys
 from typing import Any, Sequence
 
-import hydra
-from hydra.core.hydra_config import HydraConfig
-from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from pipeline import objective
-from pipeline import schema  # noqa: F401  (registers the structured config)
+from pipeline import objective, schema
 from pipeline.errors import ConfigError, OutputError
 from pipeline.paths import CONF_DIR
 from pipeline.report.jobs import record_hydra_job
@@ -27,7 +23,16 @@ class PipelineFailed(RuntimeError):
     """A stage failed; raised inside multirun jobs so the launcher reports them."""
 
 
+# Hydra is imported where it is used: a run whose composed config is remembered
+# (pipeline.composed) never needs it.
+
+
 def _multirun() -> bool:
+    if "hydra" not in sys.modules:  # no Hydra loaded: no Hydra app around
+        return False
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
     try:
         return HydraConfig.get().mode == RunMode.MULTIRUN
     except ValueError:
@@ -44,6 +49,8 @@ def _job_log() -> Any:
 
     if not _multirun():
         return nullcontext()
+    from hydra.core.hydra_config import HydraConfig
+
     hc = HydraConfig.get()
     folder = Path(hc.runtime.output_dir)
     folder.mkdir(parents=True, exist_ok=True)
@@ -52,6 +59,10 @@ def _job_log() -> Any:
 
 def _sweeper() -> Any:
     """The multirun's sweeper config (``hydra.sweeper``), or None outside a multirun."""
+    if "hydra" not in sys.modules:
+        return None
+    from hydra.core.hydra_config import HydraConfig
+
     try:
         return HydraConfig.get().sweeper
     except ValueError:
@@ -105,8 +116,13 @@ def task_function(cfg: DictConfig) -> float:
     return value
 
 
-hydra_main = hydra.main(version_base="1.3", config_path=str(CONF_DIR),
-                        config_name="config")(task_function)
+def hydra_main() -> None:
+    """Hydra's app over :func:`task_function` (multiruns, ``--cfg``, ``--help``, ...)."""
+    import hydra
+
+    schema.register()
+    hydra.main(version_base="1.3", config_path=str(CONF_DIR),
+               config_name="config")(task_function)()
 
 
 def group_options(group: str) -> list[str]:
@@ -228,9 +244,12 @@ def _plain_run(args: Sequence[str]) -> bool:
     return not any(a.startswith("-") for a in args)
 
 
-def compose_config(args: Sequence[str], config_name: str = "config") -> DictConfig:
+def compose_config(args: Sequence[str], config_name: str = "config",
+                   sources: list[str] | None = None) -> DictConfig:
     """Compose the config as Hydra's app would, from the same files and overrides, after
-    checking that no file or override names code (:mod:`pipeline.guard`).
+    checking that no file or override names code (:mod:`pipeline.guard`). ``sources``, if
+    given, receives the search path the composition used, as ``scheme://path`` (Hydra's
+    config sources: ``file``, ``pkg``, ``structured``).
 
     The project's configs are composed in a Hydra context of their own; a context someone
     else initialised (a notebook's ``initialize``, a Hydra app of theirs, our own app's) is
@@ -241,13 +260,20 @@ def compose_config(args: Sequence[str], config_name: str = "config") -> DictConf
     from pipeline import guard
 
     guard.check_overrides(args)
+    schema.register()
     gh = GlobalHydra.instance()
     outer = gh.hydra if gh.is_initialized() else None
     gh.clear()
     try:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
             guard.check_sources(config_name, args)
-            return compose(config_name, overrides=list(args))
+            cfg = compose(config_name, overrides=list(args))
+            if sources is not None:  # the search path with the command line's additions
+                loader: Any = gh.config_loader()
+                _, repo = loader._parse_overrides_and_create_caching_repo(config_name,
+                                                                          list(args))
+                sources.extend(f"{src.scheme()}://{src.path}" for src in repo.get_sources())
+            return cfg
     finally:
         if outer is not None:  # the context manager swapped the singleton: ask for it anew
             GlobalHydra.instance().clear()
@@ -256,8 +282,11 @@ def compose_config(args: Sequence[str], config_name: str = "config") -> DictConf
 
 def run_plain(args: Sequence[str]) -> int:
     """A single run: compose once, check everything, then run; bad input exits 2."""
+    from pipeline import composed
+
     try:
-        cfg = compose_config(args)
+        # remembered only from a command line whose overrides and files passed the guard
+        cfg, sources = composed.compose_or_load(args, compose_config)
         prepared = prepare(cfg)
     except Exception as exc:
         print(explain(exc, args), file=sys.stderr)
@@ -270,6 +299,8 @@ def run_plain(args: Sequence[str]) -> int:
     except OutputError as exc:
         print(exc.line(), file=sys.stderr)
         return 1
+    if sources is not None:  # composed afresh, and good: remembered for the next run
+        composed.store(args, cfg, prepared[0], sources)
     log.info(f"run directory: {result.run_dir}")
     _objective(result, objective.resolve(prepared[0], list(prepared[1].stages), prepared[2]))
     if not result.ok:
@@ -455,4 +486,10 @@ def entry(args: Sequence[str]) -> int:
 
 
 def main() -> None:
-    sys.exit(entry(sys.argv[1:]))
+    code = entry(sys.argv[1:])
+    # the run is over and what it wrote is closed: the interpreter's last collection need
+    # not walk every object of every library loaded (a tenth of a cached run's time)
+    import gc
+
+    gc.freeze()
+    sys.exit(code)

@@ -11,6 +11,10 @@ Layout under the cache root::
     .locks/<key>.lock         compute lock, one per key, so concurrent jobs compute a key once
     .locks/<key>.use          use lock: every run holds it shared on each entry it has loaded
                               or written until the run ends; prune needs it exclusive
+    .memo/                    what runs remember to start faster, never a result: which
+                              modules each code file imports (imports.json), composed
+                              configs by command line (compose/<key>.json) and the report's
+                              compiled templates (templates/); safe to delete
 
 An entry appears only by an atomic rename of a complete directory, so a killed writer leaves
 nothing under ``<stage>/``. On read every file's checksum is verified; a bad entry is moved
@@ -40,6 +44,8 @@ CHECKSUMS = "checksums.json"
 #: the Cache Directory Tagging Specification (https://bford.info/cachedir/): the file must
 #: begin with this line; the second line says the cache is this tool's
 MARKER = "CACHEDIR.TAG"
+#: the folder of what runs remember to start faster (see the layout above)
+MEMO = ".memo"
 SIGNATURE = "Signature: 8a477f597d28d172789f06886806bc55"
 TOOL_LINE = "# handdesign stage cache"
 MARKER_TEXT = (f"{SIGNATURE}\n{TOOL_LINE}\n"

@@ -4,12 +4,18 @@ The code digest of a stage covers every file of the stage's own package and, tra
 every module of the same top-level package that those files import (found by reading the
 import statements, not by importing), so an edit to shared geometry recomputes the stages
 that use it and nothing else.
+
+Reading the import statements means parsing every file, which costs more than the rest of a
+cached run; so what a file imports is remembered, per process and, through
+:func:`load_memo`/:func:`save_memo`, in the cache folder, against the file's size and
+modification time. The digest itself always hashes the files' bytes as they are now.
 """
 from __future__ import annotations
 
 import ast
 import hashlib
 import json
+import os
 from functools import lru_cache
 from importlib import metadata, util
 from pathlib import Path
@@ -43,6 +49,7 @@ def _root_dir(top: str) -> Path:
     return Path(list(spec.submodule_search_locations)[0])
 
 
+@lru_cache(maxsize=None)
 def _module_file(name: str) -> Path | None:
     top, _, rest = name.partition(".")
     base = _root_dir(top).joinpath(*rest.split(".")) if rest else _root_dir(top)
@@ -61,10 +68,60 @@ def _package_of(path: Path, top: str) -> str:
     return ".".join(parts)
 
 
-@lru_cache(maxsize=None)
+#: what each file imports, by path: [size, mtime_ns, sorted module names]
+_MEMO: dict[str, list] = {}
+#: whether _MEMO holds entries that its file on disk does not
+_memo_changed = False
+#: the memo's format: a file in another format is ignored
+MEMO_VERSION = 1
+
+
+def load_memo(path: Path) -> None:
+    """Add the import memo kept at ``path`` to this process's; an unreadable or foreign file
+    adds nothing (every file is then parsed, as without one)."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return
+    if isinstance(data, dict) and data.get("version") == MEMO_VERSION \
+            and isinstance(data.get("files"), dict):
+        for k, v in data["files"].items():
+            _MEMO.setdefault(k, v)
+
+
+def save_memo(path: Path) -> None:
+    """Write this process's import memo to ``path`` (atomically, by a rename) if it learnt
+    anything the file lacks; a memo that cannot be written is skipped: it only saves time."""
+    global _memo_changed
+    if not _memo_changed:
+        return
+    path = Path(path)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_text(json.dumps({"version": MEMO_VERSION, "files": _MEMO}, sort_keys=True))
+        os.replace(tmp, path)
+        _memo_changed = False
+    except OSError:
+        tmp.unlink(missing_ok=True)
+
+
 def _imports(path: Path, top: str) -> frozenset[str]:
-    """Module names inside ``top`` that the file imports (absolute and relative); parsed once
-    per process, as the stages of one run share most of their files."""
+    """Module names inside ``top`` that the file imports (absolute and relative), from the
+    memo where the file's size and modification time are those it was parsed at."""
+    global _memo_changed
+    st = path.stat()
+    stamp = [st.st_size, st.st_mtime_ns]
+    known = _MEMO.get(str(path))
+    if known is not None and known[:2] == stamp:
+        return frozenset(known[2])
+    found = _parse_imports(path, top)
+    _MEMO[str(path)] = [*stamp, sorted(found)]
+    _memo_changed = True
+    return found
+
+
+def _parse_imports(path: Path, top: str) -> frozenset[str]:
     tree = ast.parse(path.read_text(), filename=str(path))
     mod = _package_of(path, top)
     is_pkg = path.name == "__init__.py"
@@ -157,7 +214,7 @@ def file_digests(cls: type, value: Any, key: str = "") -> dict[str, str]:
     out: dict[str, str] = {}
     if not (dataclasses.is_dataclass(cls) and isinstance(value, dict)):
         return out
-    hints = typing.get_type_hints(cls)
+    hints = _type_hints(cls)
     for f in dataclasses.fields(cls):
         if f.name not in value:
             continue
@@ -176,3 +233,10 @@ def file_digests(cls: type, value: Any, key: str = "") -> dict[str, str]:
         if dataclasses.is_dataclass(inner):
             out.update(file_digests(inner, item, sub))
     return out
+
+
+@lru_cache(maxsize=None)
+def _type_hints(cls: type) -> dict[str, Any]:
+    import typing
+
+    return typing.get_type_hints(cls)

@@ -101,7 +101,9 @@ def check_sources(config_name: str, overrides: Sequence[str]) -> None:
     from hydra.core.global_hydra import GlobalHydra
     from omegaconf import OmegaConf
 
-    from pipeline import schema  # noqa: F401  (registers the structured config it names)
+    from pipeline import schema
+
+    schema.register()  # the structured config the primary config's defaults name
 
     loader = GlobalHydra.instance().config_loader()
     parsed, repo = loader._parse_overrides_and_create_caching_repo(  # type: ignore[attr-defined]
@@ -134,6 +136,12 @@ def check_sources(config_name: str, overrides: Sequence[str]) -> None:
             if not DAG_TARGET.fullmatch(where):
                 raise ConfigError(f"{name}: {where}", "a config file may not set a _target_ "
                                   "(only pipeline.stages.<stage>._target_ names a callable)")
+
+
+def stray_targets(container: Any) -> list[str]:
+    """Every ``_target_`` of a plain container that is not a DAG stage's callable (none in a
+    config that passed :func:`check_sources` and :func:`check_overrides`)."""
+    return [p for p in _targets(container, "") if not DAG_TARGET.fullmatch(p)]
 
 
 def _nest(package: str, body: dict) -> dict:

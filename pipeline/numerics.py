@@ -26,6 +26,7 @@ import platform
 import sys
 from contextlib import contextmanager
 from functools import lru_cache
+from pathlib import Path
 from typing import Any, Iterator, MutableMapping
 
 from pipeline.errors import ConfigError
@@ -176,10 +177,27 @@ def _numpy_simd() -> list[str]:
     return [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
 
 
+def load_scipy_blas() -> None:
+    """Load scipy's BLAS into the process: the library its wheel ships beside the package
+    (``scipy.libs/``), which is what ``import scipy.linalg`` loads, at a hundredth of the
+    import's cost; a scipy built against another BLAS is imported."""
+    import ctypes
+    from importlib.util import find_spec
+
+    spec = find_spec("scipy")
+    libs = Path(spec.origin).parent.with_name("scipy.libs") if spec and spec.origin else None
+    found = sorted(libs.glob("libscipy_openblas*.so*")) if libs and libs.is_dir() else []
+    try:
+        ctypes.CDLL(str(found[0]))
+    except (IndexError, OSError):
+        import scipy.linalg  # noqa: F401
+
+
 def _blas() -> list[dict[str, Any]]:
     import numpy  # noqa: F401  (loads numpy's OpenBLAS)
-    import scipy.linalg  # noqa: F401  (loads scipy's)
     from threadpoolctl import threadpool_info
+
+    load_scipy_blas()
 
     return sorted(({"library": os.path.basename(i.get("filepath", "")).split("-")[0],
                     "api": i.get("internal_api", ""), "version": i.get("version", ""),

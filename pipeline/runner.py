@@ -12,6 +12,7 @@ import traceback
 import uuid
 from contextlib import ExitStack
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable
 
@@ -19,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from pipeline import digest, numerics, objective, schema
 from pipeline.artifacts import read_json, save_arrays, write_json
-from pipeline.cache import Cache, Entry
+from pipeline.cache import MEMO, Cache, Entry
 from pipeline.dag import Dag, Stage, check_target, load_target
 from pipeline.errors import ConfigError, OutputError, StageFailed
 from pipeline.report.run import write_run_report
@@ -182,8 +183,9 @@ def one_blas_thread() -> Any:
     into a different result. numpy and scipy each load their own BLAS; both are loaded first
     so that both are limited."""
     import numpy  # noqa: F401
-    import scipy.linalg  # noqa: F401
     from threadpoolctl import threadpool_limits
+
+    numerics.load_scipy_blas()
 
     return threadpool_limits(limits=1, user_api="blas")
 
@@ -256,9 +258,11 @@ def _run_pipeline(cfg: DictConfig, prepared: tuple | None, held: ExitStack) -> R
         _inside(cache.root / name, cache.root, f"pipeline.stages.{name}")
     _create(outputs, "paths.outputs")
     _create(cache.root, "cache.dir")
+    imports_memo = cache.root / MEMO / "imports.json"
+    digest.load_memo(imports_memo)
     try:
         run_dir.mkdir(parents=True)
-        (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(container)))
+        (run_dir / "config.yaml").write_text(config_yaml(container))
     except OSError as exc:
         raise OutputError(f"{run_dir} (the run directory)",
                           OutputError.from_os(exc).problem) from None
@@ -353,14 +357,37 @@ def _run_pipeline(cfg: DictConfig, prepared: tuple | None, held: ExitStack) -> R
     if unwritten:  # the record could not be written: nothing is lost, it is printed
         print("manifest: " + json.dumps(unwritten[0], sort_keys=True), file=sys.stderr,
               flush=True)
-    _report(run_dir)
+    digest.save_memo(imports_memo)
+    _report(run_dir, container, cache.root / MEMO / "templates")
     return RunResult(run_dir, records)
 
 
-def _report(run_dir: Path) -> None:
+def config_yaml(container: dict) -> str:
+    """A resolved config as YAML, as ``OmegaConf.to_yaml`` writes it (its settings, and its
+    representation of strings, which quotes those that would read back as another type),
+    without building OmegaConf's nodes first, and through libyaml's emitter where PyYAML
+    has it."""
+    import yaml
+    from omegaconf._utils import OmegaConfDumper
+
+    return yaml.dump(container, default_flow_style=False, allow_unicode=True,
+                     sort_keys=False, Dumper=_dumper(yaml, OmegaConfDumper))
+
+
+@lru_cache(maxsize=1)
+def _dumper(yaml: Any, omegaconf_dumper: type) -> type:
+    base = getattr(yaml, "CDumper", None) or yaml.Dumper
+    # a value met twice is written twice, as OmegaConf (whose containers share nothing)
+    # writes it, never as an anchor and an alias
+    dumper = type("ConfigDumper", (base,), {"ignore_aliases": lambda self, data: True})
+    dumper.add_representer(str, omegaconf_dumper.str_representer)
+    return dumper
+
+
+def _report(run_dir: Path, container: dict, compiled: Path) -> None:
     """The run's page; a page that cannot be written costs one line, never the run."""
     try:
-        write_run_report(run_dir)
+        write_run_report(run_dir, container, compiled)
     except Exception as exc:
         print(f"report: {run_dir / 'report.html'} not written ({type(exc).__name__}: {exc})",
               file=sys.stderr, flush=True)

@@ -18,7 +18,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional
 
-from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
 SHAPES = ("sphere", "box", "cylinder", "capsule", "ellipsoid", "egg", "mesh")
@@ -264,8 +263,9 @@ class Config:
 
 
 def register() -> None:
-    cs = ConfigStore.instance()
-    cs.store(name="config_schema", node=Config)
+    """``config_schema`` in Hydra's ConfigStore, which the primary config's defaults list
+    names: done by everything that composes the project's configs (the app, the guard),
+    not on import, so that a run whose composed config is remembered never loads Hydra."""
+    from hydra.core.config_store import ConfigStore
 
-
-register()
+    ConfigStore.instance().store(name="config_schema", node=Config)

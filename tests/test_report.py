@@ -147,7 +147,7 @@ def test_runner_writes_the_report_and_metrics_and_survives_a_broken_report(
     html = (result.run_dir / "report.html").read_text()
     assert 'id="stage-c"' in html and ">6</td>" in html
 
-    def broken(run_dir: Path) -> Path:
+    def broken(run_dir: Path, *args: object) -> Path:
         raise OSError("disk on fire")
 
     monkeypatch.setattr("pipeline.runner.write_run_report", broken)

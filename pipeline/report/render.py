@@ -32,19 +32,32 @@ def sortkey(value: Any) -> str:
     return ""
 
 
-@lru_cache(maxsize=1)
-def environment() -> jinja2.Environment:
+@lru_cache(maxsize=4)
+def environment(compiled: str | None = None) -> jinja2.Environment:
+    """The templates' environment; ``compiled``: a folder where the compiled templates are
+    kept between processes (Jinja's bytecode cache, checked against each template's
+    modification time), so that a run does not compile its page's template again."""
+    cache = jinja2.FileSystemBytecodeCache(compiled) if compiled else None
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)),
                              autoescape=True, undefined=jinja2.StrictUndefined,
-                             trim_blocks=True, lstrip_blocks=True)
+                             trim_blocks=True, lstrip_blocks=True, bytecode_cache=cache)
     env.filters["fmt"] = fmt
     env.filters["sortkey"] = sortkey
     return env
 
 
-def write_page(path: Path, template: str, **context: Any) -> Path:
-    """Rendered to a temporary file and renamed: a reader never sees half a page."""
-    html = environment().get_template(template).render(**context)
+def write_page(path: Path, template: str, compiled: Path | None = None,
+               **context: Any) -> Path:
+    """Rendered to a temporary file and renamed: a reader never sees half a page.
+    ``compiled``: see :func:`environment` (a folder that cannot be made is not used)."""
+    folder = None
+    if compiled is not None:
+        try:
+            Path(compiled).mkdir(parents=True, exist_ok=True)
+            folder = str(compiled)
+        except OSError:
+            pass
+    html = environment(folder).get_template(template).render(**context)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_text(html, encoding="utf-8")
     os.replace(tmp, path)

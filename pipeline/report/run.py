@@ -99,10 +99,17 @@ def stage_views(run_dir: Path, config: dict[str, Any], manifest: dict[str, Any],
     return views
 
 
-def write_run_report(run_dir: Path) -> Path:
-    """``<run_dir>/report.html``; raises OSError/ValueError where the run's record is unreadable."""
+def write_run_report(run_dir: Path, config: dict[str, Any] | None = None,
+                     compiled: Path | None = None) -> Path:
+    """``<run_dir>/report.html``; raises OSError/ValueError where the run's record is
+    unreadable. ``config``: the run's config as its ``config.yaml`` holds it, from a run
+    that has it at hand (read from the file otherwise); ``compiled``: where compiled
+    templates are kept (:func:`pipeline.report.render.environment`)."""
     run_dir = Path(run_dir)
-    config, config_text = read_config(run_dir)
+    if config is None:
+        config, config_text = read_config(run_dir)
+    else:
+        config_text = (run_dir / "config.yaml").read_text()
     manifest = read_json(run_dir / "manifest.json")
     try:
         bars = load_bars(config)
@@ -112,7 +119,7 @@ def write_run_report(run_dir: Path) -> Path:
         bars_error = ""
     task = config.get("task") or {}
     stages = stage_views(run_dir, config, manifest, bars)
-    return write_page(run_dir / "report.html", "run.html.j2",
+    return write_page(run_dir / "report.html", "run.html.j2", compiled=compiled,
                       title=f"{task.get('name', 'run')} — {run_dir.name}",
                       task=task, run_dir=str(run_dir), manifest=manifest,
                       config_text=config_text, stages=stages, bars_error=bars_error)

@@ -6,12 +6,14 @@ DESIGN 11 defines it."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
 from stages.geometry import so3
-from stages.sim.scene import Scene
+
+if TYPE_CHECKING:  # the scene's module loads MuJoCo's model tools: not for a reader of bars
+    from stages.sim.scene import Scene
 
 #: success (DESIGN 11): the final error within these, the largest within the next, no drop
 FINAL_POS_TOL, FINAL_ROT_TOL_DEG = 5e-3, 5.0
