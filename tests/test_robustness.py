@@ -174,3 +174,23 @@ def test_a_worker_killed_during_a_batch_loses_no_trial(robust_run):
     outs = result["outs"]
     assert [o["position_error_max"] for o in outs] == list(expect) * 2
 
+
+
+def test_a_small_batch_runs_on_forked_processes_with_the_in_process_results(robust_run):
+    from stages.sim.evaluate import Forked, InProcess, can_fork, trials
+
+    if not can_fork():
+        pytest.skip("this system does not fork")
+    setup, params, rb = _setup(robust_run[0])
+    held = robust.perturbation_set(rb, n_links(Hand.from_dict(setup.hand)))
+    draws = held + held[:1]  # three trials over two processes: one gets two
+    with trials(setup, {"workers": 2}, small=True) as evaluate:
+        assert isinstance(evaluate, Forked) and "forked" in evaluate.where
+        forked = evaluate([params] * len(draws), draws)
+    with trials(setup, {"workers": 1}, small=True) as evaluate:
+        assert isinstance(evaluate, InProcess)
+        here = evaluate([params] * len(draws), draws)
+    assert len(forked) == len(here) == 3
+    for a, b in zip(forked, here):
+        _same(a, b)
+    _same(forked[0], forked[2])

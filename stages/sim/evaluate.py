@@ -8,8 +8,10 @@ busy with the sweep's other jobs, and a job that left its slot while it waited f
 trials (``worker_client``) would let another job into its process, whose log and run
 records would then mix with its own; else on the cluster the ``dask`` config node names: an
 existing scheduler's address, or a local cluster of ``workers`` processes that lives as long
-as the stage. A small batch (a simulation's few perturbed runs) without a client runs in
-this process: a new cluster would take longer to start than the runs. Every trial is a pure
+as the stage. A small batch (a simulation's few perturbed runs) without a client runs on
+``workers`` processes forked from this one, which start in milliseconds with everything
+this process has loaded (a new cluster would take longer to start than the runs), or in
+this process where the system cannot fork or one worker is asked for. Every trial is a pure
 function of its inputs, so where it ran never changes a result, and a worker lost mid-batch
 only costs time: the scheduler runs its tasks again elsewhere
 (``distributed.scheduler.allowed-failures``).
@@ -56,11 +58,39 @@ class InProcess:
         return [_trial(self.setup, s, p) for s, p in zip(params, ps)]
 
 
+class Forked:
+    """The same batch on ``workers`` processes forked from this one, each given every
+    ``workers``-th trial, the results gathered in the batch's order."""
+
+    def __init__(self, setup: Setup, workers: int) -> None:
+        self.setup, self.workers = setup, workers
+        self.where = f"on {workers} processes forked from this one"
+
+    def __call__(self, params: Sequence[Mapping[str, Any]], ps: Sequence[Perturbation]
+                 ) -> list[dict]:
+        import multiprocessing
+
+        jobs = [(self.setup, dict(s), p) for s, p in zip(params, ps)]
+        if len(jobs) < 2:
+            return [_trial(*job) for job in jobs]
+        with multiprocessing.get_context("fork").Pool(min(self.workers, len(jobs))) as pool:
+            return pool.starmap(_trial, jobs, chunksize=1)
+
+
+def can_fork() -> bool:
+    """Whether this system starts processes by forking (POSIX, not macOS's default)."""
+    import multiprocessing
+    import sys
+
+    return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
+
+
 @contextmanager
 def trials(setup: Setup, dask: Mapping[str, Any] | None = None, small: bool = False
            ) -> Iterator[Batch | InProcess]:
     """Runs of ``setup`` on Dask for as long as the context lives (see the module);
-    ``small``: on a client already there, else in this process (see the module)."""
+    ``small``: on a client already there, else on processes forked from this one (see the
+    module)."""
     from pipeline.cluster import current, dask_client
 
     kind, found = current()
@@ -75,7 +105,7 @@ def trials(setup: Setup, dask: Mapping[str, Any] | None = None, small: bool = Fa
     dask = dict(dask or {})
     address, workers = dask.get("address"), int(dask.get("workers", 2))
     if small and not address:
-        yield InProcess(setup)
+        yield Forked(setup, workers) if workers > 1 and can_fork() else InProcess(setup)
         return
     with dask_client(address, workers) as client:
         yield Batch(client, setup, f"on the scheduler at {address}" if address
