@@ -29,6 +29,13 @@ class Stage:
     needs: tuple[str, ...]
     reads: tuple[str, ...]
     summary: tuple[str, ...]
+    #: stages read where they have an entry (run first, but not required)
+    uses: tuple[str, ...] = ()
+
+    @property
+    def upstream(self) -> tuple[str, ...]:
+        """Every stage this one runs after: what it needs, then what it uses."""
+        return self.needs + tuple(u for u in self.uses if u not in self.needs)
 
     @property
     def module(self) -> str:
@@ -73,7 +80,7 @@ class Dag:
         self.stages = dict(stages)
         try:
             self.order = tuple(TopologicalSorter(
-                {n: s.needs for n, s in self.stages.items()}).static_order())
+                {n: s.upstream for n, s in self.stages.items()}).static_order())
         except CycleError as exc:
             raise ConfigError("pipeline.stages", "the stage graph must have no cycle: "
                               + " -> ".join(exc.args[1])) from None
@@ -91,12 +98,14 @@ class Dag:
                                   "with a letter", name)
             check_target(s.get("_target_"), f"{key}._target_")
             stages[name] = Stage(name, s["_target_"], tuple(s.get("needs") or ()),
-                                 tuple(s.get("reads") or ()), tuple(s.get("summary") or ()))
+                                 tuple(s.get("reads") or ()), tuple(s.get("summary") or ()),
+                                 tuple(s.get("uses") or ()))
         for name, s in stages.items():
-            for need in s.needs:
-                if need not in stages:
-                    raise ConfigError(f"pipeline.stages.{name}.needs",
-                                      "allowed: " + ", ".join(stages), need)
+            for field_name, names in (("needs", s.needs), ("uses", s.uses)):
+                for need in names:
+                    if need not in stages:
+                        raise ConfigError(f"pipeline.stages.{name}.{field_name}",
+                                          "allowed: " + ", ".join(stages), need)
         if not stages:
             raise ConfigError("pipeline.stages", "the DAG declares no stage")
         return cls(stages)
@@ -105,7 +114,7 @@ class Dag:
         seen: set[str] = set()
         todo = [name]
         while todo:
-            for need in self.stages[todo.pop()].needs:
+            for need in self.stages[todo.pop()].upstream:
                 if need not in seen:
                     seen.add(need)
                     todo.append(need)

@@ -168,6 +168,9 @@ def _run_dir(container: dict) -> Path:
             / f"{stamp}_{label}_{uuid.uuid4().hex[:6]}")
 
 
+#: a used stage without an entry, in its user's key
+ABSENT = "absent"
+
 #: statuses of a usable result: ``short`` is one below its stage's own quality bar that later
 #: stages may still build on (a stage says so only where its config allows it); its
 #: ``reason`` is printed on the stage's line
@@ -305,8 +308,11 @@ def _run_pipeline(cfg: DictConfig, prepared: tuple | None, held: ExitStack) -> R
             _print_line(rec, stage)
             manifest()
             continue
-        key, key_inputs = stage_key(stage, container, {n: keys[n] for n in stage.needs},
-                                    libraries)
+        # a used stage enters the key by its entry's key, or as absent (it failed)
+        upstream = {n: keys[n] for n in stage.needs}
+        upstream.update({n: keys[n] if n in entries else ABSENT
+                         for n in stage.uses if n not in upstream})
+        key, key_inputs = stage_key(stage, container, upstream, libraries)
         keys[name] = key
         state = "cached"
         reason = ""
@@ -399,7 +405,8 @@ def _compute_entry(stage: Stage, key: str, key_inputs: dict, container: dict,
     tmp = cache.new_tmp(stage.name, key)
     node_cfg = OmegaConf.create(_select_nodes(container, stage.reads))
     OmegaConf.set_readonly(node_cfg, True)
-    ctx = StageContext(stage.name, key, node_cfg, {n: entries[n] for n in stage.needs}, tmp,
+    inputs = {n: entries[n] for n in stage.upstream if n in entries}
+    ctx = StageContext(stage.name, key, node_cfg, inputs, tmp,
                        progress=progress, dask=dict(container.get("dask") or {}))
     t0 = time.perf_counter()
     wall0 = time.time()

@@ -179,6 +179,9 @@ class StageSpec:
     #: callable ``run(ctx) -> metrics``; must resolve inside an allowed package
     _target_: str = MISSING
     needs: List[str] = field(default_factory=list)
+    #: stages whose entries the stage reads where they have one, and runs after: it runs
+    #: without them where they failed (their keys, or their absence, enter its key)
+    uses: List[str] = field(default_factory=list)
     #: config nodes (dotted paths) the stage reads: exactly these enter its cache key
     reads: List[str] = field(default_factory=list)
     #: metrics shown on the stage's line

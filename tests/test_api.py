@@ -104,3 +104,29 @@ def test_run_inside_a_hydra_app(tmp_path):
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-3000:]
     assert "RESULT True ['a', 'b', 'c']" in res.stdout
+
+
+def test_a_used_stage_is_read_where_it_has_an_entry_and_run_without_where_it_failed(
+        tmp_path, monkeypatch):
+    """``uses``: c runs after b and reads b's entry when b has one; when b fails, c still
+    runs, without it, under another key; selecting c selects b."""
+    import json
+
+    monkeypatch.setenv("PIPELINE_STAGE_PACKAGES", "tests.fixture_stages")
+    args = _fixture(tmp_path / "out", "pipeline.stages.c.needs=[a]",
+                    "+pipeline.stages.c.uses=[b]")
+    both = api.run(args)
+    assert both.ok and both.metrics("c")["value"] == 3.0 + 1.0 + 3.0  # c + a + b (b + a)
+    without = api.run(args + ["stage.fail=b"])
+    assert without.stages["b"].state == "failed" and without.stages["c"].state == "computed"
+    assert without.metrics("c")["value"] == 3.0 + 1.0
+
+    def meta(run, stage: str) -> dict:
+        return json.loads((run.stages[stage].path / "meta.json").read_text())
+
+    key = {s: meta(both, s)["key"] for s in ("a", "b")}
+    assert meta(both, "c")["key_inputs"]["upstream"] == key
+    assert meta(without, "c")["key_inputs"]["upstream"] == {"a": key["a"], "b": "absent"}
+    assert list(api.run(args + ["until=c"]).stages) == ["a", "b", "c"]
+    with pytest.raises(ConfigError, match="pipeline.stages.c.uses"):
+        api.run(_fixture(tmp_path / "out", "+pipeline.stages.c.uses=[zzz]"))

@@ -1,7 +1,8 @@
 """Stage ``fabricate``: what a workshop builds the hand from.
 
 In: the whole-hand plan, and the simulation's runs of it (the nominal run and the perturbed
-ones, made here as the simulate stage makes them) for the drives' peaks.
+ones) for the drives' peaks: the simulate stage's entry where it has one, else the same
+runs made here.
 
 Out: ``parts/<link>.stl`` (one solid per link and the palm, millimetres, each in its URDF
 link's frame: print them), ``assembly/<link>.stl`` and ``hand_assembly.stl`` (the parts
@@ -120,10 +121,13 @@ def run(ctx: Any) -> dict[str, Any]:
 
 
 def simulated_runs(ctx: Any, plan_entry: Any, hand: Hand) -> list[dict[str, Any]]:
-    """The simulation's runs of the plan, as the simulate stage makes them (the nominal one
-    and the first ``profile.simulate.perturbed`` held-out draws, the same controller), each
-    with its drives' peaks; run here so that a hand whose simulation falls short is still
-    exported, its drives sized by what the runs asked of them."""
+    """The simulation's runs of the plan (the nominal one and the first
+    ``profile.simulate.perturbed`` held-out draws, the same controller), each with its
+    verdict and its drives' peaks: the simulate stage's, where it has an entry; else made
+    here as it makes them, so that a hand whose simulation falls short is still exported,
+    its drives sized by what the runs asked of them."""
+    if "simulate" in ctx.inputs:
+        return recorded_runs(ctx.inputs["simulate"])
     from stages.sim import robust
     from stages.sim.evaluate import trials
     from stages.sim.perturb import n_links
@@ -137,6 +141,20 @@ def simulated_runs(ctx: Any, plan_entry: Any, hand: Hand) -> list[dict[str, Any]
     with trials(setup, ctx.dask, small=True) as evaluate:
         ctx.log(f"{len(ps)} simulated runs for the drives' peaks {evaluate.where}")
         return evaluate([params] * len(ps), ps)
+
+
+def recorded_runs(entry: Any) -> list[dict[str, Any]]:
+    """A simulate entry's runs: the nominal one (its verdict, and its drives' peaks from the
+    recorded torques and speeds) and the perturbed ones (``perturbed.json``)."""
+    a, m = entry.arrays(), entry.metrics
+    nominal = {"success": bool(m["success"]), "cause": m.get("cause", ""),
+               "torque_peak": np.abs(a["joint_torque"]).max(axis=0).tolist(),
+               "speed_peak": np.abs(a["qd"]).max(axis=0).tolist()}
+    try:
+        perturbed = json.loads(entry.file("perturbed.json").read_text())["runs"]
+    except FileNotFoundError:  # a simulation without perturbed runs
+        perturbed = []
+    return [nominal, *perturbed]
 
 
 def figure(path: Any, V: np.ndarray, T: np.ndarray, title: str) -> None:

@@ -9,8 +9,10 @@ defaults:
 stages:
   fabricate:
     _target_: stages.fabricate.run
-    # the simulation's runs are made again here (the same runs as simulate's), so that a
-    # hand whose simulation falls short is exported too
+    # the drives are sized from the simulation's runs: simulate's, where it has an entry;
+    # where its nominal run falls short, the same runs are made here, so that such a hand
+    # is exported too
     needs: [whole_hand]
+    uses: [simulate]
     reads: [task, object, stage.simulate, profile.simulate, robustness, stage.fabricate]
     summary: [parts, mass, mass_ratio, frame_error_max, overlap_outside_joints, drives_covered]
