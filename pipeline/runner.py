@@ -354,7 +354,9 @@ def _run_pipeline(cfg: DictConfig, prepared: tuple | None, held: ExitStack) -> R
             link = run_dir / name
             try:
                 if not link.exists():
-                    os.symlink(entry.path, link, target_is_directory=True)
+                    # relative: the run folder and its cache move together (outputs/)
+                    os.symlink(os.path.relpath(entry.path, run_dir), link,
+                               target_is_directory=True)
             except OSError as exc:
                 print(OutputError.from_os(exc, str(link)).line(), file=sys.stderr, flush=True)
         records[name] = rec

@@ -207,3 +207,76 @@ def test_rebuild_command_rebuilds_a_run_and_a_sweep(tmp_path):
                              capture_output=True, text=True, timeout=60, env=env)
         assert res.returncode == 0, res.stderr
         assert page.is_file() and res.stdout.strip() == str(page)
+
+
+def _fixture_run(outputs: Path) -> Path:
+    args = [f"hydra.searchpath=[file://{TEST_CONF}]", "pipeline=fixture",
+            f"paths.outputs={outputs}"]
+    return run_pipeline(compose_config(args)).run_dir
+
+
+def test_a_run_folder_links_its_entries_relatively_and_moves_with_its_outputs(
+        tmp_path, fixture_packages):
+    import os
+    import shutil
+
+    run = _fixture_run(tmp_path / "out")
+    for stage in ("a", "b", "c"):
+        assert not os.path.isabs(os.readlink(run / stage))
+    moved = tmp_path / "elsewhere"
+    shutil.move(str(tmp_path / "out"), moved)
+    run = moved / "runs" / run.name
+    page = write_run_report(run)
+    assert all((run / s / "artifact.npz").is_file() for s in ("a", "b", "c"))
+    r = refs(page)
+    assert all(_resolves(page, x) for x in r.images + r.links if not x.startswith("#"))
+
+
+def test_a_bundle_opens_with_every_file_where_the_cache_is_not(tmp_path, fixture_packages):
+    import shutil
+    import zipfile
+
+    out = tmp_path / "out"
+    run = _fixture_run(out)
+    res = subprocess.run([sys.executable, "-m", "pipeline.report", "--bundle", str(run),
+                          str(tmp_path / "run.zip")], cwd=REPO, capture_output=True,
+                         text=True, timeout=120)
+    assert res.returncode == 0 and res.stderr == "", res.stderr
+    shutil.rmtree(out)  # the cache and the run: only the zip is left
+    with zipfile.ZipFile(tmp_path / "run.zip") as zf:
+        zf.extractall(tmp_path / "colleague")
+    there = tmp_path / "colleague" / run.name
+    assert not any(p.is_symlink() for p in there.rglob("*"))
+    page = there / "report.html"
+    r = refs(page)
+    assert r.links and all(_resolves(page, x) for x in r.links if not x.startswith("#"))
+    for stage in ("a", "b", "c"):
+        assert (there / stage / "artifact.npz").is_file()
+        assert (there / stage / "metrics.json").is_file()
+    # a zip inside the run folder, or a folder that is not a run, is refused in one line
+    inside = subprocess.run([sys.executable, "-m", "pipeline.report", "--bundle", str(there),
+                             str(there / "x.zip")], cwd=REPO, capture_output=True, text=True)
+    assert inside.returncode == 2 and len(inside.stderr.strip().splitlines()) == 1
+    assert not (there / "x.zip").exists()
+    other = subprocess.run([sys.executable, "-m", "pipeline.report", "--bundle",
+                            str(tmp_path), str(tmp_path / "y.zip")], cwd=REPO,
+                           capture_output=True, text=True)
+    assert other.returncode == 2 and "not a run directory" in other.stderr
+    assert not (tmp_path / "y.zip").exists()
+
+
+def test_a_pruned_entry_is_named_by_the_report_and_the_bundle(tmp_path, fixture_packages):
+    import shutil
+
+    run = _fixture_run(tmp_path / "out")
+    shutil.rmtree((run / "b").resolve())  # as a prune removes an entry
+    html = write_run_report(run).read_text()
+    section = html.split('id="stage-b"')[1].split("<h2")[0]
+    assert "gone: the cache entry this run links is no longer there" in section
+    assert "gone:" not in html.split('id="stage-c"')[1]
+    res = subprocess.run([sys.executable, "-m", "pipeline.report", "--bundle", str(run),
+                          str(tmp_path / "run.zip")], cwd=REPO, capture_output=True,
+                         text=True, timeout=120)
+    assert res.returncode == 0
+    assert res.stderr.strip().splitlines() == [
+        "report: --bundle: b: its cache entry is gone (pruned); bundled without its files"]

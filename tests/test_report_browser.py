@@ -89,6 +89,28 @@ def test_run_and_sweep_reports_in_chromium(tmp_path, browser, catalogue_outputs)
     assert browser.evaluate(first) == "#2"
 
 
+def test_a_bundled_run_opens_in_chromium_away_from_its_cache(tmp_path, browser,
+                                                              catalogue_outputs):
+    """A real run bundled (python -m pipeline.report --bundle), unpacked elsewhere: no link
+    is left to the cache, and the report loads with every image and file."""
+    import zipfile
+
+    res = _run(tmp_path / "out", catalogue_outputs / "cache", "task=sphere_translate")
+    run = Path(res.stdout.split("run directory: ")[1].split()[0])
+    zipped = tmp_path / "run.zip"
+    res = subprocess.run([sys.executable, "-m", "pipeline.report", "--bundle", str(run),
+                          str(zipped)], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0 and res.stderr == "", res.stderr
+    with zipfile.ZipFile(zipped) as zf:
+        zf.extractall(tmp_path / "colleague")
+    there = tmp_path / "colleague" / run.name
+    assert not any(p.is_symlink() for p in there.rglob("*"))
+    html = (there / "report.html").read_text()
+    for f in ("hand.urdf", "hand.xml", "scene.mcap", "scene.xml"):
+        assert f"/{f}\"" in html
+    _clean(browser, there / "report.html", tmp_path / "bundled.png")
+
+
 def test_the_check_fails_on_a_broken_image_or_a_dangling_link(tmp_path, browser, monkeypatch):
     from pipeline.report import write_run_report
 

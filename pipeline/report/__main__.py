@@ -1,11 +1,14 @@
-"""``python -m pipeline.report RUN_DIR|MULTIRUN_DIR``: rebuild a run's or a sweep's report."""
+"""``python -m pipeline.report RUN_DIR|MULTIRUN_DIR``: rebuild a run's or a sweep's report;
+``python -m pipeline.report --bundle RUN_DIR OUT.zip``: the run folder as one zip that opens
+anywhere (:mod:`pipeline.report.bundle`)."""
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 from typing import Sequence
 
-USAGE = "usage: python -m pipeline.report RUN_DIR|MULTIRUN_DIR"
+USAGE = ("usage: python -m pipeline.report RUN_DIR|MULTIRUN_DIR, or "
+         "python -m pipeline.report --bundle RUN_DIR OUT.zip")
 
 
 def kind(path: Path) -> str | None:
@@ -18,6 +21,15 @@ def kind(path: Path) -> str | None:
 
 
 def main(argv: Sequence[str]) -> int:
+    if len(argv) == 3 and argv[0] == "--bundle":
+        run = Path(argv[1]).expanduser()
+        if kind(run) != "run":
+            print(f"report: --bundle: {argv[1]}: not a run directory (config.yaml and "
+                  "manifest.json)", file=sys.stderr)
+            return 2
+        from pipeline.report.bundle import main as bundle
+
+        return bundle(run, Path(argv[2]).expanduser())
     if len(argv) != 1 or argv[0].startswith("-"):
         print(USAGE, file=sys.stderr)
         return 2

@@ -21,7 +21,8 @@ def record_job(job_dir: Path, num: int, overrides: Sequence[str], run_dir: Path,
     link = job_dir / RUN_LINK
     if link.is_symlink() or link.exists():  # a job Dask ran again after a lost worker
         link.unlink()
-    os.symlink(Path(run_dir).resolve(), link, target_is_directory=True)
+    os.symlink(os.path.relpath(Path(run_dir).resolve(), link.parent.resolve()), link,
+               target_is_directory=True)
     write_json(job_dir / JOB_FILE, {"num": int(num), "overrides": list(overrides),
                                     "run_dir": str(Path(run_dir).resolve()), "ok": bool(ok)})
 

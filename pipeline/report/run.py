@@ -33,6 +33,8 @@ class StageView:
     flags: dict[str, bool] = field(default_factory=dict)
     figures: list[str] = field(default_factory=list)
     files: list[str] = field(default_factory=list)
+    #: the run links the stage's entry, which is no longer there (pruned from the cache)
+    gone: bool = False
 
 
 def read_config(run_dir: Path) -> tuple[dict[str, Any], str]:
@@ -89,6 +91,8 @@ def stage_views(run_dir: Path, config: dict[str, Any], manifest: dict[str, Any],
         view.checks = judge(bars.get(name, []), metrics)
         view.flags = flags(metrics)
         folder = _folder(run_dir, name, str(rec.get("path", "")))
+        link = run_dir / name
+        view.gone = folder is None and link.is_symlink()
         if folder is not None:
             view.folder = _relative(run_dir, folder)
         if view.folder:
