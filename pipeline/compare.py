@@ -6,7 +6,7 @@
 Runs the task once per hand (``hand=<name>``) as one sweep on the Dask launcher, then writes
 ``compare.html`` in the sweep's folder (``<paths.outputs>/compare/<task>_<time>/``, beside
 the sweep report): a row per hand with the figures the DAG's ``comparison`` function gives
-(``pipeline/conf/pipeline/default.yaml``), the reason where a hand cannot do the task, each
+(``conf/pipeline/default.yaml``), the reason where a hand cannot do the task, each
 row linked to its run's report, and the figures' plots. ``compare.json`` holds the same
 table. Every hand's config is composed and checked before anything runs: bad input is one
 line and exit code 2, with nothing written.

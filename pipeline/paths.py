@@ -1,11 +1,14 @@
-"""Where things are: the package's conf directory (installed with it), outputs, user files."""
+"""Where things are: the configs, outputs, user files."""
 from __future__ import annotations
 
 from pathlib import Path
 
+_HERE = Path(__file__).resolve().parent
 #: the checkout (or the site-packages folder the package is installed in)
-REPO = Path(__file__).resolve().parent.parent
-CONF_DIR = Path(__file__).resolve().parent / "conf"
+REPO = _HERE.parent
+#: the configs: ``conf/`` at the top of the checkout; an installed wheel has them inside
+#: its package (``setup.py`` copies them there)
+CONF_DIR = _HERE / "conf" if (_HERE / "conf").is_dir() else REPO / "conf"
 MESH_DIR = CONF_DIR / "object" / "meshes"
 
 

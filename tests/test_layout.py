@@ -13,7 +13,7 @@ from omegaconf import OmegaConf
 from pipeline import digest
 
 STAGES_DIR = Path(__file__).resolve().parent.parent / "stages"
-PIPELINE_CONF = STAGES_DIR.parent / "pipeline" / "conf" / "pipeline"
+PIPELINE_CONF = STAGES_DIR.parent / "conf" / "pipeline"
 #: a stage package is one with a ``stage`` module
 STAGES = sorted(p.parent.name for p in STAGES_DIR.glob("*/stage.py"))
 

@@ -14,7 +14,7 @@ from pipeline.errors import ConfigError
 from stages.params import WEIGHT_NAMES
 
 REPO = Path(__file__).resolve().parent.parent
-STAGE_CONF = REPO / "pipeline" / "conf" / "stage" / "default.yaml"
+STAGE_CONF = REPO / "conf" / "stage" / "default.yaml"
 
 
 def _registries() -> dict[str, tuple[str, ...]]:
