@@ -41,6 +41,10 @@ plugins:
             show_root_heading: true
             members_order: source
 markdown_extensions:
+  # the references are the README's own list, included from it
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
   - tables
   - admonition
   - toc:
