@@ -28,7 +28,7 @@ def tasks_profile_overrides(argv: list[str]) -> tuple[list[str], str, list[str]]
 def run_quiet(overrides: list[str]) -> tuple[Any, Any]:
     """Compose the config from ``overrides`` and run the pipeline in this process, its
     per-stage lines swallowed; returns (config, run result)."""
-    from pipeline.app import compose_config
+    from pipeline.compose import compose_config
     from pipeline.runner import prepare, run_pipeline
 
     cfg = compose_config(overrides)

@@ -39,7 +39,7 @@ def main(argv: list[str]) -> None:
     from omegaconf import OmegaConf
 
     from pipeline import api
-    from pipeline.app import compose_config
+    from pipeline.compose import compose_config
     from stages.tasks.model import hand_contact_count
 
     tasks, profile, extra = tasks_profile_overrides(argv)

@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from omegaconf import OmegaConf  # noqa: E402
 
-from pipeline.app import compose_config  # noqa: E402
+from pipeline.compose import compose_config  # noqa: E402
 from stages.contact.build import bounds, build_model, variable_scale  # noqa: E402
 from stages.contact.problem import FloatingState  # noqa: E402
 from stages.floating.solve import initial_guess, make_cost  # noqa: E402

@@ -92,7 +92,7 @@ def run(overrides: Sequence[str] = (), quiet: bool = True) -> Run:
     from contextlib import nullcontext
 
     from pipeline import logs
-    from pipeline.app import compose_config, explain
+    from pipeline.compose import compose_config, explain
     from pipeline.runner import prepare, run_pipeline
 
     overrides = [str(o) for o in overrides]

@@ -29,7 +29,7 @@ DEFAULT_HANDS = ("designed", "karlsruhe", "dlr2", "human")
 
 
 def hand_names() -> list[str]:
-    from pipeline.app import group_options
+    from pipeline.compose import group_options
 
     return group_options("hand")
 
@@ -73,7 +73,7 @@ def check(hands: list[str], overrides: list[str]) -> tuple[Any, dict[str, str]]:
     config, and the hands that cannot take the task with why (their config is refused for
     the hand, such as too few fingers for its contacts: a finding for the page, not bad
     input). Any other error is the command's."""
-    from pipeline.app import checked_config
+    from pipeline.compose import checked_config
 
     first, refused = None, {}
     for h in hands:
@@ -113,7 +113,7 @@ def write(sweep_dir: Path, task: str, hands: list[str], runs: dict[str, Path | N
           cfg: Any, shared: list[str], refused: dict[str, str] | None = None) -> Path:
     """compare.html, compare.json and the plots, from the runs the sweep left."""
     from pipeline import api
-    from pipeline.app import compose_config
+    from pipeline.compose import compose_config
     from pipeline.dag import load_target
     from pipeline.report.render import write_page
 

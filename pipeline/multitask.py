@@ -30,7 +30,7 @@ DESIGN_STAGE = "shared_design"
 
 def tasks_of(value: str) -> tuple[str, list[str]]:
     """(the set's name, its tasks) from ``[a,b,c]`` or a named set in conf/multitask."""
-    from pipeline.app import group_options
+    from pipeline.compose import group_options
     from pipeline.paths import CONF_DIR
 
     value = value.strip()
@@ -73,7 +73,7 @@ def parse(argv: Sequence[str]) -> tuple[str, list[str], list[str]]:
 
 def check(tasks: list[str], overrides: list[str]) -> dict[str, Any]:
     """Every task's config composed and validated; task -> its config."""
-    from pipeline.app import checked_config
+    from pipeline.compose import checked_config
 
     out = {}
     for t in tasks:

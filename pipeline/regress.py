@@ -63,7 +63,7 @@ def run_task(task: str, overrides: Sequence[str]) -> dict[str, Any]:
 def _run_task(task: str, overrides: Sequence[str], buf: Any, t0: float) -> dict[str, Any]:
     import contextlib
 
-    from pipeline.app import compose_config, explain
+    from pipeline.compose import compose_config, explain
     from pipeline.runner import prepare, run_pipeline
 
     try:

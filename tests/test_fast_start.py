@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
-from pipeline import composed, digest
+from pipeline import compose_memo as composed, digest
 from pipeline.cache import MEMO
 from pipeline.runner import config_yaml
 from tests.conftest import REPO, env_with, pipeline_args, run_pipeline_cli, stage_states

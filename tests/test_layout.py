@@ -85,3 +85,46 @@ def test_the_code_digest_covers_the_shared_code_a_stage_imports():
         others = {f for f in _files(f"stages.{stage}")
                   if f.split("/")[1] in STAGES and f.split("/")[1] != stage}
         assert not others, f"{stage}'s digest covers another stage: {sorted(others)}"
+
+
+def _module_graph(package: Path) -> dict[str, set[str]]:
+    """Which of the package's modules each of its modules imports (at the top or inside a
+    function), a package's ``__init__`` standing for the package."""
+    top = package.name
+    mods = {".".join((top, *p.relative_to(package).with_suffix("").parts))
+            .removesuffix(".__init__"): p for p in package.rglob("*.py")}
+    graph = {}
+    for name, path in mods.items():
+        deps: set[str] = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module \
+                    and node.module.split(".")[0] == top:
+                deps.add(node.module)
+                deps.update(f"{node.module}.{a.name}" for a in node.names)
+            elif isinstance(node, ast.Import):
+                deps.update(a.name for a in node.names if a.name.split(".")[0] == top)
+        # a package's own modules are not a circle with its __init__
+        graph[name] = {d for d in deps if d in mods and d != name and d != top
+                       and not d.startswith(name + ".")}
+    return graph
+
+
+def test_the_engine_has_no_import_circle():
+    from graphlib import CycleError, TopologicalSorter
+
+    graph = _module_graph(STAGES_DIR.parent / "pipeline")
+    try:
+        list(TopologicalSorter(graph).static_order())
+    except CycleError as exc:
+        pytest.fail(f"pipeline/ imports in a circle: {' -> '.join(exc.args[1])}")
+
+
+def test_the_simulation_and_the_hand_models_do_not_import_the_visualisation():
+    """Shared geometry (a shape's surface mesh) is in stages/geometry, so that the scene
+    MuJoCo simulates and the hands' collision models need no plotting or replay code."""
+    paths = [p for package in ("sim", "geometry", "contact")
+             for p in (STAGES_DIR / package).rglob("*.py")]
+    paths += [STAGES_DIR / "hands" / f for f in ("collision.py", "capsules.py", "kinematics.py",
+                                                 "morphology.py")]
+    for path in paths:
+        assert not any(n.startswith("stages.viz") for n in _imported(path)), path

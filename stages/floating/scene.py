@@ -8,12 +8,13 @@ from typing import Any, Mapping
 import numpy as np
 
 from stages.contact.problem import FloatingModel, FloatingState
+from stages.geometry.mesh import surface_mesh
 from stages.viz import scene as fx
 
 
 def write_scene(path: Path, model: FloatingModel, s: FloatingState, t: np.ndarray,
                 table: Mapping[str, Any] | None, goals: Mapping[str, np.ndarray]) -> int:
-    verts, faces = fx.surface_mesh(model.shape, 16)
+    verts, faces = surface_mesh(model.shape, 16)
     fmax = max(float(np.linalg.norm(s.f * s.c[..., None], axis=-1).max()), 1e-9)
     arrow_scale = 0.05 / fmax  # the largest force is drawn 5 cm long
     path_pts = goals["goal_pos"]

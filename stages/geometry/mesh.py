@@ -144,3 +144,24 @@ class MeshShape(Shape):
     def describe(self):
         return {"kind": self.kind, "mesh": self.source, "vertices": len(self.vertices),
                 "triangles": len(self.triangles)}
+
+
+def surface_mesh(shape: Any, resolution: int = 24) -> tuple[np.ndarray, np.ndarray]:
+    """A triangle mesh of a shape's surface: its own mesh, or a latitude-longitude grid of
+    directions projected onto the surface (the shapes here are convex, so this is exact at the
+    vertices)."""
+    if getattr(shape, "kind", "") == "mesh":
+        return shape.vertices, shape.triangles
+    nlat, nlon = resolution, 2 * resolution
+    lat = np.linspace(0, np.pi, nlat + 1)
+    lon = np.linspace(0, 2 * np.pi, nlon, endpoint=False)
+    la, lo = np.meshgrid(lat, lon, indexing="ij")
+    d = np.stack([np.sin(la) * np.cos(lo), np.sin(la) * np.sin(lo), np.cos(la)], axis=-1)
+    far = 10.0 * shape.bounding_radius()
+    verts = shape.project(d.reshape(-1, 3) * far)[0]
+    idx = np.arange((nlat + 1) * nlon).reshape(nlat + 1, nlon)
+    a, b = idx[:-1], np.roll(idx[:-1], -1, axis=1)
+    c, e = idx[1:], np.roll(idx[1:], -1, axis=1)
+    faces = np.concatenate([np.stack([a, c, b], -1).reshape(-1, 3),
+                            np.stack([b, c, e], -1).reshape(-1, 3)])
+    return verts, faces

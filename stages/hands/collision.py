@@ -89,7 +89,7 @@ def object_geometry(shape: Any) -> Any:
         return coal.Cylinder(shape.radius, 2 * shape.half_height)
     if kind == "ellipsoid":
         return coal.Ellipsoid(*shape.semi_axes)
-    from stages.viz.scene import surface_mesh
+    from stages.geometry.mesh import surface_mesh
 
     verts, _ = surface_mesh(shape, 24)  # meshes and the egg: their convex hull
     return convex_hull(verts)

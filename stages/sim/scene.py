@@ -80,7 +80,7 @@ def _object_geom(spec: Any, body: Any, shape: Any) -> Any:
         return body.add_geom(name=OBJECT, type=G.mjGEOM_ELLIPSOID,
                              size=[float(v) for v in shape.semi_axes])
     # the egg and user meshes: a convex mesh (MuJoCo collides a mesh by its convex hull)
-    from stages.viz.scene import surface_mesh
+    from stages.geometry.mesh import surface_mesh
 
     verts, faces = surface_mesh(shape, 24)
     spec.add_mesh(name=OBJECT, uservert=np.asarray(verts, float).ravel().tolist(),

@@ -8,7 +8,7 @@ import numpy as np
 
 from stages.hands.kinematics import hand_fk
 from stages.viz.hand_plot import MM, draw_hand, draw_object, frame_axes, pyplot
-from stages.viz.scene import surface_mesh
+from stages.geometry.mesh import surface_mesh
 
 
 def keyframe_figure(out: Path, hand: Any, q: np.ndarray, P: Any, shape: Any, title: str,

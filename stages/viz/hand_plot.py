@@ -8,7 +8,7 @@ import numpy as np
 
 from stages.hands.kinematics import finger_fk
 from stages.viz.axes3d import MM, frame_axes, pyplot  # noqa: F401  (the drawing's frame)
-from stages.viz.scene import surface_mesh
+from stages.geometry.mesh import surface_mesh
 
 
 def draw_object(ax: Any, shape: Any, pos: np.ndarray, R: np.ndarray,

@@ -18,6 +18,7 @@ import numpy as np
 from stages.geometry import so3
 from stages.hands.export import joint_names, to_urdf
 from stages.hands.morphology import Finger, Hand
+from stages.geometry.mesh import surface_mesh
 from stages.viz import scene as fx
 
 LINK_RGBA = (0.25, 0.35, 0.8, 1.0)
@@ -107,7 +108,7 @@ def write_scene(path: Path, hand: Hand, q: np.ndarray, t: np.ndarray, shape: Any
     whether each contact is on. qd, tau (T, nq): coordinate speeds and torques, if known."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     t = np.asarray(t, dtype=float)
-    verts, faces = fx.surface_mesh(shape, 16)
+    verts, faces = surface_mesh(shape, 16)
     chain = link_transforms(hand, q)
     names, pos, vel, eff = joint_states(hand, q, qd, tau)
     with fx.SceneWriter(path) as w:

@@ -142,27 +142,6 @@ def transform(t: float, parent: str, child: str, pos: Sequence[float],
                              translation=vec3(pos), rotation=quat(q))
 
 
-def surface_mesh(shape: Any, resolution: int = 24) -> tuple[np.ndarray, np.ndarray]:
-    """A triangle mesh of a shape's surface: its own mesh, or a latitude-longitude grid of
-    directions projected onto the surface (the shapes here are convex, so this is exact at the
-    vertices)."""
-    if getattr(shape, "kind", "") == "mesh":
-        return shape.vertices, shape.triangles
-    nlat, nlon = resolution, 2 * resolution
-    lat = np.linspace(0, np.pi, nlat + 1)
-    lon = np.linspace(0, 2 * np.pi, nlon, endpoint=False)
-    la, lo = np.meshgrid(lat, lon, indexing="ij")
-    d = np.stack([np.sin(la) * np.cos(lo), np.sin(la) * np.sin(lo), np.cos(la)], axis=-1)
-    far = 10.0 * shape.bounding_radius()
-    verts = shape.project(d.reshape(-1, 3) * far)[0]
-    idx = np.arange((nlat + 1) * nlon).reshape(nlat + 1, nlon)
-    a, b = idx[:-1], np.roll(idx[:-1], -1, axis=1)
-    c, e = idx[1:], np.roll(idx[1:], -1, axis=1)
-    faces = np.concatenate([np.stack([a, c, b], -1).reshape(-1, 3),
-                            np.stack([b, c, e], -1).reshape(-1, 3)])
-    return verts, faces
-
-
 class SceneWriter:
     """One MCAP file: :meth:`frame` writes a SceneUpdate, :meth:`transforms` a FrameTransforms,
     :meth:`joints` a JointStates, each at time ``t`` (s). A writer has its own SDK context, so
