@@ -17,8 +17,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 
 def main(argv: list[str]) -> None:
-    from stages.geometry import so3
-    from stages.hands import collision as col
+    from stages.lib.geometry import so3
+    from stages.lib.hands import collision as col
 
     M = 2000
     for a in argv:

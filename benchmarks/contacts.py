@@ -40,7 +40,7 @@ def main(argv: list[str]) -> None:
 
     from pipeline import api
     from pipeline.compose import compose_config
-    from stages.tasks.model import hand_contact_count
+    from stages.lib.tasks.model import hand_contact_count
 
     tasks, profile, extra = tasks_profile_overrides(argv)
     if not any(o.startswith(("paths.outputs=", "cache.dir=")) for o in extra):

@@ -25,7 +25,7 @@ from _args import run_quiet, tasks_profile_overrides  # noqa: E402
 def main(argv: list[str]) -> None:
     from omegaconf import OmegaConf
 
-    from stages.geometry.shapes import make_shape
+    from stages.lib.geometry.shapes import make_shape
     from tests.physics import floating_executability
 
     tasks, profile, extra = tasks_profile_overrides(argv)

@@ -20,12 +20,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from omegaconf import OmegaConf  # noqa: E402
 
 from pipeline.compose import compose_config  # noqa: E402
-from stages.contact.build import bounds, build_model, variable_scale  # noqa: E402
-from stages.contact.problem import FloatingState  # noqa: E402
+from stages.lib.floating_model.build import bounds, build_model, variable_scale  # noqa: E402
+from stages.lib.floating_model.problem import FloatingState  # noqa: E402
 from stages.floating.solve import initial_guess, make_cost  # noqa: E402
-from stages.optim.solver import levenberg_marquardt  # noqa: E402
-from stages.tasks.model import ObjectModel  # noqa: E402
-from stages.tasks.motion import expand  # noqa: E402
+from stages.lib.optimisation.solver import levenberg_marquardt  # noqa: E402
+from stages.lib.tasks.model import ObjectModel  # noqa: E402
+from stages.lib.tasks.motion import expand  # noqa: E402
 
 
 #: how long L-BFGS-B may run, in multiples of our solve time (BENCH_BUDGET overrides)

@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from _args import run_quiet  # noqa: E402
 from stages.grasp_quality.analysis import FrameAnalysis, HandFrames, balance_matrix  # noqa: E402
 from stages.grasp_quality.forces import GraspForces, GraspForcesModel  # noqa: E402
-from stages.geometry.so3 import tangent_basis  # noqa: E402
+from stages.lib.geometry.so3 import tangent_basis  # noqa: E402
 
 PARAMS = {"edges": 8, "exact_tol": 1e-3, "linf_hull": False, "cone": "exact",
           "max_normal_force": 10.0}
@@ -172,8 +172,8 @@ def hooke_jeeves(f, x0: np.ndarray, step: float, tol: float, shrink: float = 0.5
 def egg_comparison() -> None:
     a, meta, entry = egg_frame()
     morph = json.loads((entry / "morphology.json").read_text())
-    from stages.geometry import so3
-    from stages.hands.morphology import Hand
+    from stages.lib.geometry import so3
+    from stages.lib.hands.morphology import Hand
 
     hand = HandFrames(Hand.from_dict(morph), so3.to_matrix(np.asarray(morph["base_quat"])),
                       a["q"], a["fingertip_offset_local"], a["finger_of_contact"])

@@ -16,9 +16,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from omegaconf import OmegaConf  # noqa: E402
 
 from pipeline.paths import CONF_DIR  # noqa: E402
-from stages.hands.export import pinocchio_model  # noqa: E402
-from stages.hands.kinematics import finger_fk, point_jacobian  # noqa: E402
-from stages.hands.reference import load  # noqa: E402
+from stages.lib.hands.export import pinocchio_model  # noqa: E402
+from stages.lib.hands.kinematics import finger_fk, point_jacobian  # noqa: E402
+from stages.lib.hands.reference import load  # noqa: E402
 
 
 def main(n: int) -> None:
@@ -47,7 +47,7 @@ def main(n: int) -> None:
     print(f"{n} configurations of the Karlsruhe hand (3 fingers x 3 joints): "
           "fingertip positions and Jacobians")
     print(f"{'method':<36} {'seconds':>9} {'us / configuration':>20}")
-    print(f"{'batched numpy (stages.hands)':<36} {t_np:9.4f} {1e6 * t_np / n:20.2f}")
+    print(f"{'batched numpy (stages.lib.hands)':<36} {t_np:9.4f} {1e6 * t_np / n:20.2f}")
     print(f"{'pinocchio, one call per config':<36} {t_pin:9.4f} {1e6 * t_pin / n:20.2f}")
 
 

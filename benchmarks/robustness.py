@@ -40,12 +40,12 @@ def generation_seconds(run, workers: int) -> tuple[float, int]:
     from omegaconf import OmegaConf
 
     from pipeline.cache import Entry
-    from stages.hands.morphology import Hand
-    from stages.sim import robust
-    from stages.sim.evaluate import trials
-    from stages.sim.perturb import n_links
-    from stages.sim.search_space import Space
-    from stages.sim.trial import Setup
+    from stages.lib.hands.morphology import Hand
+    from stages.lib.physics import robust
+    from stages.lib.physics.evaluate import trials
+    from stages.lib.physics.perturb import n_links
+    from stages.lib.physics.search_space import Space
+    from stages.lib.physics.trial import Setup
 
     cfg = run.config
     node = lambda n: OmegaConf.to_container(n, resolve=True)  # noqa: E731

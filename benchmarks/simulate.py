@@ -34,7 +34,7 @@ def stepping_rtf(cfg, whole_hand: Path, sim_dir: Path) -> float:
     from omegaconf import OmegaConf
 
     from pipeline.cache import Entry
-    from stages.sim.trial import Setup, scene_for
+    from stages.lib.physics.trial import Setup, scene_for
 
     c = OmegaConf.to_container(cfg, resolve=True)
     entry = Entry("whole_hand", whole_hand.name, whole_hand)

@@ -30,7 +30,7 @@ def main(argv: list[str]) -> None:
     import numpy as np
     from omegaconf import OmegaConf
 
-    from stages.geometry.shapes import make_shape
+    from stages.lib.geometry.shapes import make_shape
     from tests.physics import whole_hand_executability
 
     tasks, profile, extra = tasks_profile_overrides(argv)

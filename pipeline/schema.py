@@ -149,7 +149,7 @@ class TaskConfig:
     #: a point fixed on the object that ee_path segments steer (drawing tasks), object frame
     ce_point: Optional[List[float]] = spec(None, length=3)
     #: the hand's palm placement, or ``auto`` (the default): the contacts stage places it
-    #: facing the object (stages/grasp/placement.py); typed Any for that word
+    #: facing the object (stages/lib/grasp_analysis/placement.py); typed Any for that word
     base: Any = spec("auto", schema=BaseConfig, word="auto", word_says=BASE_SAYS)
 
 

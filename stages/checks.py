@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from stages.contact import bars as B
-from stages.hands.bars import KEYFRAME_LIMIT_TOL, KEYFRAME_PENETRATION_TOL
+from stages.lib.floating_model import bars as B
+from stages.lib.hands.bars import KEYFRAME_LIMIT_TOL, KEYFRAME_PENETRATION_TOL
 
 
 def _rows(check: str, *items: tuple[str, str, Any]) -> list[dict[str, Any]]:
@@ -19,7 +19,7 @@ def _rows(check: str, *items: tuple[str, str, Any]) -> list[dict[str, Any]]:
 
 def bars(config: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
     """The bar table for the composed ``config`` (a plain dict, as the run's config.yaml)."""
-    from stages.sim.loop import (DROP_DEPTH, DROP_TIME, FINAL_POS_TOL, FINAL_ROT_TOL_DEG,
+    from stages.lib.physics.loop import (DROP_DEPTH, DROP_TIME, FINAL_POS_TOL, FINAL_ROT_TOL_DEG,
                                  MAX_POS_TOL, MAX_ROT_TOL_DEG)
 
     synth = ((config.get("stage") or {}).get("synthesis") or {})
@@ -74,7 +74,7 @@ def bars(config: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
                      ("separation_min", ">=", 2.0 * tip if tip is not None else None),
                      ("table_clearance_min", ">=", lim.get("table_clearance")),
                      ("contacts_allowed", "==", "n_contacts"))
-    from stages.hands.fabrication_check import FRAME_TOL, MASS_TOL, OVERLAP_TOL
+    from stages.lib.hands.fabrication_check import FRAME_TOL, MASS_TOL, OVERLAP_TOL
 
     fabricate = _rows("matches_model", ("frame_error_max", "<=", FRAME_TOL),
                       ("overlap_outside_joints", "<=", OVERLAP_TOL),

@@ -11,14 +11,14 @@ from omegaconf import DictConfig, OmegaConf
 
 from pipeline.schema import spec
 from pipeline.validate import check_node, unknown_key
-from stages.contact.names import TERMS as CONTACT_TERMS
+from stages.lib.floating_model.names import TERMS as CONTACT_TERMS
 
 #: every term weight: a finite number >= 0 (0 switches the term off)
 WEIGHT = {"ge": 0.0}
 
 #: the term names each stage's cost takes a weight for, in the order the cost adds them. The
 #: costs check their weights against their registries of term classes (``TERM_NAMES`` in
-#: stages.floating.solve, stages.design.solve and stages.whole_hand.solve), which need the
+#: stages.floating.solve, stages.lib.mechanism.solve and stages.whole_hand.solve), which need the
 #: numerical libraries; these plain names let a misspelt weight be refused before anything
 #: runs, and the tests hold the two equal.
 WEIGHT_NAMES: Dict[str, Tuple[str, ...]] = {
@@ -387,7 +387,7 @@ class RefineBudget:
 
 @dataclass
 class RobustnessParams:
-    """The perturbation set (stages.sim.perturb)."""
+    """The perturbation set (stages.lib.physics.perturb)."""
 
     samples: int = spec(ge=1)
     seed: int = spec(ge=0)

@@ -13,14 +13,14 @@ from typing import Any
 import numpy as np
 
 # the bars only: every figure below is recomputed here from the arrays, not by the stage
-from stages.contact.bars import (BALANCE_REL, CONTACT_SPEED_MAX, JOINT_STEP_MAX_DEG,
+from stages.lib.floating_model.bars import (BALANCE_REL, CONTACT_SPEED_MAX, JOINT_STEP_MAX_DEG,
                                  KINETIC_ANGLE_MAX_DEG, KINETIC_RATIO_MIN, PATH_POS_TOL,
                                  PATH_ROT_TOL_DEG, PENETRATION_TOL, REVERSAL_MAX, SLIDE_STEP,
                                  STEP_ROT_SLACK_DEG, TABLE_POWER_MAX, TIP_ANGLE_MAX_DEG,
                                  TIP_TOL)
-from stages.geometry import so3
-from stages.geometry.shapes import make_shape
-from stages.hands.collision import object_geometry  # the object's own coal shape
+from stages.lib.geometry import so3
+from stages.lib.geometry.shapes import make_shape
+from stages.lib.hands.collision import object_geometry  # the object's own coal shape
 
 
 def assert_plan_physics(a: dict[str, np.ndarray], meta: dict[str, Any], shape: Any) -> None:

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.geometry import so3
-from stages.hands import capsules as cap
-from stages.hands import collision as col
+from stages.lib.geometry import so3
+from stages.lib.hands import capsules as cap
+from stages.lib.hands import collision as col
 
 _Z = np.array([0.0, 0.0, 1.0])
 

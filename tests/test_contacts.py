@@ -1,4 +1,4 @@
-"""Automatic initial contacts (stages.grasp.choice) and the contacts stage: the limits a
+"""Automatic initial contacts (stages.lib.grasp_analysis.choice) and the contacts stage: the limits a
 contact must meet, the search's objective, and the pipeline from chosen contacts."""
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ import json
 import numpy as np
 import pytest
 
-from stages.geometry import so3
-from stages.geometry.shapes import make_shape
-from stages.grasp.choice import Grasp, Limits, antipodality, choose, surface_samples
-from stages.grasp.wrench import exact_epsilon, wrench_maps
+from stages.lib.geometry import so3
+from stages.lib.geometry.shapes import make_shape
+from stages.lib.grasp_analysis.choice import Grasp, Limits, antipodality, choose, surface_samples
+from stages.lib.grasp_analysis.wrench import exact_epsilon, wrench_maps
 
 BOX = {"shape": "box", "half_extents": [0.03, 0.03, 0.03]}
 SPHERE = {"shape": "sphere", "radius": 0.04}
@@ -179,8 +179,8 @@ def auto_runs(tmp_path_factory, catalogue_outputs):
 @pytest.mark.parametrize("task", list(AUTO_TASKS))
 def test_automatic_contacts_give_a_valid_whole_hand_plan(auto_runs, task):
     from pipeline import api
-    from stages.grasp.choice import Grasp, Limits
-    from stages.tasks.model import ObjectModel
+    from stages.lib.grasp_analysis.choice import Grasp, Limits
+    from stages.lib.tasks.model import ObjectModel
 
     results, root = auto_runs
     res = results[task]

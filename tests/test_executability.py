@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.contact.executability import executability
-from stages.contact.postprocess import postprocess
-from stages.contact.problem import FloatingModel, FloatingState
-from stages.contact.validity import check, exact_force_bound, exact_torque_bound
-from stages.geometry import so3
-from stages.geometry.shapes import Box, Sphere
+from stages.lib.floating_model.executability import executability
+from stages.lib.floating_model.postprocess import postprocess
+from stages.lib.floating_model.problem import FloatingModel, FloatingState
+from stages.lib.floating_model.validity import check, exact_force_bound, exact_torque_bound
+from stages.lib.geometry import so3
+from stages.lib.geometry.shapes import Box, Sphere
 from tests.physics import floating_executability
 
 T, DT = 8, 0.05
@@ -204,7 +204,7 @@ def test_table_slip_velocity_is_the_material_points_and_zero_when_rolling():
     about a fixed edge on the table leaves the points on that edge where they are; a contact
     point moving over a box at rest moves no material point (the contact point's own path is
     not a slip)."""
-    from stages.contact.problem import table_slip_velocity
+    from stages.lib.floating_model.problem import table_slip_velocity
 
     model, x = _pushed_box(kinetic=True)
     s = FloatingState(model, x)

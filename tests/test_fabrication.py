@@ -8,13 +8,13 @@ import json
 import numpy as np
 import pytest
 
-from stages.geometry import so3
-from stages.geometry.mesh import mesh_mass_properties
-from stages.geometry.stl import closed_and_oriented, read_stl, vertex_manifold, write_stl
-from stages.hands import bom
-from stages.hands import fabrication as fab
-from stages.hands.fabrication_check import components, corners, rigid_fit
-from stages.hands.morphology import Finger, Hand, random_hand
+from stages.lib.geometry import so3
+from stages.lib.geometry.mesh import mesh_mass_properties
+from stages.lib.geometry.stl import closed_and_oriented, read_stl, vertex_manifold, write_stl
+from stages.lib.hands import bom
+from stages.lib.hands import fabrication as fab
+from stages.lib.hands.fabrication_check import components, corners, rigid_fit
+from stages.lib.hands.morphology import Finger, Hand, random_hand
 
 m3d = pytest.importorskip("manifold3d")
 

@@ -10,7 +10,7 @@ import pytest
 
 from pipeline.app import compose_config
 from pipeline.runner import prepare, run_pipeline
-from stages.geometry.shapes import make_shape
+from stages.lib.geometry.shapes import make_shape
 from tests.mcap_check import read_messages, validate_mcap
 from tests.physics import assert_plan_physics, floating_executability
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from stages.contact.postprocess import postprocess
-from stages.contact.problem import FloatingState
-from stages.geometry.shapes import Cylinder
+from stages.lib.floating_model.postprocess import postprocess
+from stages.lib.floating_model.problem import FloatingState
+from stages.lib.geometry.shapes import Cylinder
 from tests.test_floating_terms import random_model
 
 

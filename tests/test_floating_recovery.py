@@ -13,7 +13,7 @@ from pipeline.app import compose_config
 from pipeline.errors import ConfigError
 from pipeline.runner import prepare, run_pipeline
 from stages.floating.stage import recovery_params
-from stages.geometry.shapes import make_shape
+from stages.lib.geometry.shapes import make_shape
 from tests.physics import assert_plan_physics, floating_executability
 
 #: a sphere rolled over by 150 degrees under gravity, written as a user would: its default

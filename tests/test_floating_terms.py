@@ -4,11 +4,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.contact.problem import FloatingModel, FloatingState
-from stages.contact.terms import TERMS
-from stages.geometry import so3
-from stages.geometry.shapes import Box, Egg, Sphere
-from stages.optim.cost import check_jacobian
+from stages.lib.floating_model.problem import FloatingModel, FloatingState
+from stages.lib.floating_model.terms import TERMS
+from stages.lib.geometry import so3
+from stages.lib.geometry.shapes import Box, Egg, Sphere
+from stages.lib.optimisation.cost import check_jacobian
 
 
 def random_model(shape, seed: int, T: int = 5, n_hand: int = 2, n_env: int = 1):

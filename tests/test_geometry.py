@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.geometry import so3
-from stages.geometry.penalty import dg, g, sqrt_g
-from stages.geometry.shapes import Box, Capsule, Cylinder, Egg, Ellipsoid, Sphere
+from stages.lib.geometry import so3
+from stages.lib.geometry.penalty import dg, g, sqrt_g
+from stages.lib.geometry.shapes import Box, Capsule, Cylinder, Egg, Ellipsoid, Sphere
 
 rng = np.random.default_rng(0)
 
@@ -236,7 +236,7 @@ def test_mass_properties_against_monte_carlo(shape, box):
 
 # ---------------------------------------------------------------- meshes
 def test_shipped_sphere_mesh_agrees_with_the_analytic_sphere():
-    from stages.geometry.mesh import MeshShape
+    from stages.lib.geometry.mesh import MeshShape
 
     mesh = MeshShape.from_file("sphere_r40mm.ply")
     sphere = Sphere(0.04)

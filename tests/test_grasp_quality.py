@@ -10,7 +10,7 @@ import pytest
 
 from stages.grasp_quality.analysis import balance_matrix, required_wrenches
 from stages.grasp_quality.forces import GraspForces
-from stages.grasp.wrench import (exact_epsilon, l1_quality, linf_epsilon,
+from stages.lib.grasp_analysis.wrench import (exact_epsilon, l1_quality, linf_epsilon,
                                  linf_quality, pyramid_edges, support, wrench_maps,
                                  wrenches)
 
@@ -228,10 +228,10 @@ def test_joint_torques_agree_with_virtual_work():
     from omegaconf import OmegaConf
 
     from pipeline.paths import CONF_DIR
-    from stages.geometry import so3
+    from stages.lib.geometry import so3
     from stages.grasp_quality.analysis import HandFrames
-    from stages.hands.kinematics import finger_fk, tip_point
-    from stages.hands.reference import load
+    from stages.lib.hands.kinematics import finger_fk, tip_point
+    from stages.lib.hands.reference import load
 
     hand = load(OmegaConf.to_container(OmegaConf.load(CONF_DIR / "hand" / "dlr2.yaml")))
     assert any(f.dof < f.joints for f in hand.fingers)  # coupled joints are exercised

@@ -1,4 +1,4 @@
-"""Grip to spare in the exact force solve (stages.contact.postprocess.FrameForces with a
+"""Grip to spare in the exact force solve (stages.lib.floating_model.postprocess.FrameForces with a
 margin): the forces of a frame inside a stated fraction of their friction cones, pressing
 with a least normal force, their joint torques within the drives' share; and the torque map
 the whole-hand stage gives it (stages.whole_hand.solve.torque_map) against the plan's own
@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.contact.postprocess import FrameForces
-from stages.geometry import so3
+from stages.lib.floating_model.postprocess import FrameForces
+from stages.lib.geometry import so3
 from stages.whole_hand.problem import WholeHandState
 from stages.whole_hand.solve import hand_checks, torque_map
 from tests.test_whole_hand_terms import random_problem

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.hands.analysis import inverse_kinematics, joint_torques, reach_envelope, save_envelope
-from stages.hands.kinematics import finger_fk, tip_point
-from stages.hands.morphology import random_hand
+from stages.lib.hands.analysis import inverse_kinematics, joint_torques, reach_envelope, save_envelope
+from stages.lib.hands.kinematics import finger_fk, tip_point
+from stages.lib.hands.morphology import random_hand
 from tests.test_hand_kinematics import load_hand
 
 

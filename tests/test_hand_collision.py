@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.geometry import so3
-from stages.geometry.shapes import Box
-from stages.hands import collision as col
+from stages.lib.geometry import so3
+from stages.lib.geometry.shapes import Box
+from stages.lib.hands import collision as col
 
 I3 = np.eye(3)
 
@@ -122,7 +122,7 @@ def test_hand_against_an_object_uses_the_witness_normal():
     from tests.test_hand_kinematics import load_hand
 
     hand = load_hand("karlsruhe")
-    from stages.hands.kinematics import hand_fk
+    from stages.lib.hands.kinematics import hand_fk
 
     tip = hand_fk(hand, np.zeros((1, 9)))[0, 0]
     r = 0.02
@@ -134,7 +134,7 @@ def test_hand_against_an_object_uses_the_witness_normal():
 
 
 def test_broad_phase_sphere_beyond_plane_sphere_and_unbounded():
-    from stages.hands.collision import sphere_beyond
+    from stages.lib.hands.collision import sphere_beyond
 
     p = np.array([[0.0, 0.0, 0.05], [0.0, 0.0, 0.012], [0.0, 0.0, 0.0105]])
     # the half-space z <= 0: a sphere of radius 0.01 is beyond eps = 1 mm above z = 0.011

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.hands.morphology import A_MAX, Hand
+from stages.lib.hands.morphology import A_MAX, Hand
 from tests.test_hand_kinematics import load_hand
 
 FINGER = {"base_pos": [0.0, 0.05, 0.0], "axes": [[0, 0, 1], [0, 1, 0]],
@@ -35,7 +35,7 @@ def test_the_dh_hand_takes_its_tip_surface():
     from omegaconf import OmegaConf
 
     from pipeline.paths import CONF_DIR
-    from stages.hands.reference import load
+    from stages.lib.hands.reference import load
 
     cfg = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "hand" / "human.yaml"))
     assert {f.tip_surface for f in load_hand("human").fingers} == {"hemisphere"}
@@ -59,7 +59,7 @@ def test_a_dag_without_a_hand_stage_takes_any_hand(overrides):
 def test_check_hand_names_the_key(overrides, key):
     from pipeline.app import compose_config
     from pipeline.errors import ConfigError
-    from stages.hands.validate import check_hand
+    from stages.lib.hands.validate import check_hand
 
     with pytest.raises(ConfigError) as err:
         check_hand(compose_config(overrides))

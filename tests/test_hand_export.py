@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.hands.export import to_mjcf, to_urdf
-from stages.hands.kinematics import hand_fk
-from stages.hands.morphology import random_hand
+from stages.lib.hands.export import to_mjcf, to_urdf
+from stages.lib.hands.kinematics import hand_fk
+from stages.lib.hands.morphology import random_hand
 from tests.test_hand_kinematics import load_hand
 
 HANDS = [("karlsruhe", None), ("dlr2", None), ("human", None)] + [
@@ -138,7 +138,7 @@ def test_urdf_effort_and_velocity_are_each_joints_torque_and_speed_limits(name, 
 
 
 def test_exported_limits_follow_the_hand_not_a_placeholder():
-    from stages.hands.morphology import Hand
+    from stages.lib.hands.morphology import Hand
 
     cfg = {"name": "two", "fingers": [
         {"base_pos": [0, 0, 0], "axes": [[0, 0, 1], [0, 1, 0], [0, 1, 0]],

@@ -8,16 +8,16 @@ import pytest
 from omegaconf import OmegaConf
 
 from pipeline.paths import CONF_DIR
-from stages.geometry import so3
-from stages.hands.kinematics import (finger_fk, hand_fk, morphology_jacobians,
+from stages.lib.geometry import so3
+from stages.lib.hands.kinematics import (finger_fk, hand_fk, morphology_jacobians,
                                      point_jacobian, tip_point)
-from stages.hands.morphology import Finger, Hand, random_hand
+from stages.lib.hands.morphology import Finger, Hand, random_hand
 
 rng = np.random.default_rng(3)
 
 
 def load_hand(name: str) -> Hand:
-    from stages.hands.reference import load
+    from stages.lib.hands.reference import load
 
     return load(OmegaConf.to_container(OmegaConf.load(CONF_DIR / "hand" / f"{name}.yaml")))
 
@@ -110,7 +110,7 @@ def dh_product(rows: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 
 def test_human_digits_are_003s_dh_chains():
-    from stages.hands.reference import human_hand
+    from stages.lib.hands.reference import human_hand
 
     cfg = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "hand" / "human.yaml"))
     hand = human_hand(cfg)
@@ -152,7 +152,7 @@ def test_dlr_hand_couples_medial_and_distal_joints():
 
 
 def test_human_index_reach_envelope(tmp_path):
-    from stages.hands.analysis import reach_envelope, save_envelope
+    from stages.lib.hands.analysis import reach_envelope, save_envelope
 
     index = load_hand("human").fingers[1]
     env = reach_envelope(index, samples=20000, seed=0)
@@ -184,7 +184,7 @@ def test_morphology_jacobians_at_a_point_on_the_fingertip():
 
 @pytest.mark.parametrize("k", [1, 3, 5])
 def test_tip_jacobian_derivatives_match_finite_differences(k):
-    from stages.hands.kinematics import tip_jacobian_derivatives
+    from stages.lib.hands.kinematics import tip_jacobian_derivatives
 
     r = np.random.default_rng(21)
     f = random_hand(r, 1, dofs=[k]).fingers[0]
@@ -220,7 +220,7 @@ def test_tip_jacobian_derivatives_match_finite_differences(k):
 
 
 def test_link_point_jacobians_match_finite_differences():
-    from stages.hands.kinematics import link_point_jacobians
+    from stages.lib.hands.kinematics import link_point_jacobians
 
     r = np.random.default_rng(31)
     f = random_hand(r, 1, dofs=[3]).fingers[0]
@@ -280,7 +280,7 @@ def test_forward_kinematics_follows_a_finger_changed_in_place():
 def test_batched_damped_least_squares_is_each_start_on_its_own():
     """Inverse kinematics runs its random restarts as one batch: each start must take the
     steps it would take alone (the same poses, bit for bit), stopping on its own."""
-    from stages.hands.analysis import _dls
+    from stages.lib.hands.analysis import _dls
 
     r = np.random.default_rng(12)
     f = random_hand(r, 1, dofs=[4]).fingers[0]

@@ -1,4 +1,4 @@
-"""The object impedance controller's parts (stages.sim.virtual_object, preload, impedance,
+"""The object impedance controller's parts (stages.lib.physics.virtual_object, preload, impedance,
 step): the virtual frame of Wimböck et al.'s eqs. 2-4 and its exact Jacobians, the three
 potentials' gradients against finite differences, the controller's torque against the
 gradient of its potential through MuJoCo's kinematics, the preload programme, and the step
@@ -10,10 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from stages.geometry import so3
-from stages.sim import step as stepmod
-from stages.sim.preload import Preload
-from stages.sim.virtual_object import frame, mixing, potentials
+from stages.lib.geometry import so3
+from stages.lib.physics import step as stepmod
+from stages.lib.physics.preload import Preload
+from stages.lib.physics.virtual_object import frame, mixing, potentials
 
 from tests.test_simulate import CENTRE, held_scene
 
@@ -202,7 +202,7 @@ def test_step_coordinate_reads_a_rotation_about_the_steps_axis():
 @pytest.fixture(scope="module")
 def impedance_scene():
     pytest.importorskip("mujoco")
-    from stages.sim.impedance import ObjectImpedance
+    from stages.lib.physics.impedance import ObjectImpedance
 
     scene, q, tau = held_scene()
     tip = scene.tip_positions(q[None])[0]
@@ -274,7 +274,7 @@ def test_damping_opposes_motion_and_is_the_papers_design(impedance_scene):
 
 
 def test_the_grasp_holds_still_under_the_controller(impedance_scene):
-    from stages.sim.loop import simulate
+    from stages.lib.physics.loop import simulate
 
     scene, ctl, q0 = impedance_scene
     scene.set_hand(q0, np.zeros(len(q0)))

@@ -17,7 +17,7 @@ import pytest
 
 from pipeline.app import compose_config
 from pipeline.runner import prepare, run_pipeline
-from stages.geometry import so3
+from stages.lib.geometry import so3
 
 from tests.physics import urdf_hand
 

@@ -73,14 +73,14 @@ def _files(module: str) -> set[str]:
 
 
 def test_the_code_digest_covers_the_shared_code_a_stage_imports():
-    contact = {f"stages/contact/{m}.py" for m in ("problem", "terms", "build", "postprocess",
+    contact = {f"stages/lib/floating_model/{m}.py" for m in ("problem", "terms", "build", "postprocess",
                                                    "validity")}
     assert contact <= _files("stages.floating")
     assert contact <= _files("stages.whole_hand")
-    assert "stages/contact/names.py" in _files("stages.floating")  # the physics terms
-    assert "stages/hands/assign.py" in _files("stages.reference_hand")
-    assert "stages/hands/assign.py" not in _files("stages.synthesis")
-    assert not any(f.startswith("stages/contact/") for f in _files("stages.synthesis"))
+    assert "stages/lib/floating_model/names.py" in _files("stages.floating")  # the physics terms
+    assert "stages/lib/hands/assign.py" in _files("stages.reference_hand")
+    assert "stages/lib/hands/assign.py" not in _files("stages.synthesis")
+    assert not any(f.startswith("stages/lib/floating_model/") for f in _files("stages.synthesis"))
     for stage in STAGES:
         others = {f for f in _files(f"stages.{stage}")
                   if f.split("/")[1] in STAGES and f.split("/")[1] != stage}
@@ -120,11 +120,23 @@ def test_the_engine_has_no_import_circle():
 
 
 def test_the_simulation_and_the_hand_models_do_not_import_the_visualisation():
-    """Shared geometry (a shape's surface mesh) is in stages/geometry, so that the scene
+    """Shared geometry (a shape's surface mesh) is in stages/lib/geometry, so that the scene
     MuJoCo simulates and the hands' collision models need no plotting or replay code."""
-    paths = [p for package in ("sim", "geometry", "contact")
-             for p in (STAGES_DIR / package).rglob("*.py")]
-    paths += [STAGES_DIR / "hands" / f for f in ("collision.py", "capsules.py", "kinematics.py",
-                                                 "morphology.py")]
+    lib = STAGES_DIR / "lib"
+    paths = [p for package in ("physics", "geometry", "floating_model")
+             for p in (lib / package).rglob("*.py")]
+    paths += [lib / "hands" / f for f in ("collision.py", "capsules.py", "kinematics.py",
+                                          "morphology.py")]
     for path in paths:
-        assert not any(n.startswith("stages.viz") for n in _imported(path)), path
+        assert not any(n.startswith("stages.lib.viz") for n in _imported(path)), path
+
+
+def test_the_tree_tells_the_stages_from_the_shared_models():
+    """Every folder of stages/ is a DAG stage (it has a stage module) but one: lib/, the
+    shared models (DESIGN 3)."""
+    folders = {p.name for p in STAGES_DIR.iterdir() if p.is_dir() and p.name != "__pycache__"}
+    assert folders == set(STAGES) | {"lib"}
+    assert not any((STAGES_DIR / "lib").glob("*/stage.py"))
+    targets = OmegaConf.to_container(OmegaConf.load(PIPELINE_CONF / "default.yaml"))
+    for name, spec in targets["stages"].items():
+        assert spec["_target_"].split(".")[1] in STAGES, (name, spec["_target_"])

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from stages.geometry.shapes import make_shape
+from stages.lib.geometry.shapes import make_shape
 from tests.conftest import REPO, assert_bad_input, env_with
 from tests.physics import assert_executable, assert_plan_physics
 
@@ -36,7 +36,7 @@ def test_one_hand_for_three_tasks(shared):
     hand, and each task's verdict with it: a valid whole-hand plan that the simulation
     executes, or the bar it misses."""
     from pipeline import api
-    from stages.hands.morphology import Hand
+    from stages.lib.hands.morphology import Hand
 
     res, doc, page = shared
     assert doc["tasks"] == SET

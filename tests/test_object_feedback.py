@@ -1,4 +1,4 @@
-"""The track controller's object-pose feedback (stages.sim.object_feedback): the corrective
+"""The track controller's object-pose feedback (stages.lib.physics.object_feedback): the corrective
 wrench points back to the plan and its integral is bounded; the forces that carry it have
 that net wrench and leave out what the fingertips cannot push; the pinch pairs change no
 wrench and bring forces inside their cones; the cone scaling is the largest that keeps
@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.geometry import so3
-from stages.sim.object_feedback import ObjectFeedback, cone_scale, distribute, pinch
+from stages.lib.geometry import so3
+from stages.lib.physics.object_feedback import ObjectFeedback, cone_scale, distribute, pinch
 
 from tests.test_simulate import CENTRE, MASS, hold, held_scene
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from stages.optim.solver import band_solve, levenberg_marquardt, lower_band
+from stages.lib.optimisation.solver import band_solve, levenberg_marquardt, lower_band
 
 
 def chain_problem(T: int = 60):
@@ -97,7 +97,7 @@ def test_stall_rule_stops_the_tail_near_the_minimum():
 def test_cost_sum_jacobian_is_the_weighted_stack_of_its_terms():
     """CostSum builds one sparse matrix from every term's triplets: duplicates summed within a
     term, each term's rows scaled by sqrt(weight), terms stacked in order."""
-    from stages.optim.cost import CostSum, Residual
+    from stages.lib.optimisation.cost import CostSum, Residual
 
     r = np.random.default_rng(4)
     n = 7
@@ -148,13 +148,13 @@ def test_a_long_step_raises_the_damping_before_it_is_shortened(monkeypatch):
     the damping first, as a trust region does, gets much further in the same iterations."""
     from omegaconf import OmegaConf
 
-    import stages.optim.solver as solver
+    import stages.lib.optimisation.solver as solver
     from pipeline.app import compose_config
-    from stages.contact.build import bounds, build_model, variable_scale
-    from stages.contact.problem import FloatingState
+    from stages.lib.floating_model.build import bounds, build_model, variable_scale
+    from stages.lib.floating_model.problem import FloatingState
     from stages.floating.solve import initial_guess, make_cost
-    from stages.tasks.model import ObjectModel
-    from stages.tasks.motion import expand
+    from stages.lib.tasks.model import ObjectModel
+    from stages.lib.tasks.motion import expand
 
     cfg = OmegaConf.to_container(compose_config(["task=egg_rotate", "profile=ci"]),
                                  resolve=True)
@@ -181,7 +181,7 @@ def test_a_long_step_raises_the_damping_before_it_is_shortened(monkeypatch):
 
 
 def test_block_triplets_place_each_block_at_its_corner():
-    from stages.optim.cost import block_triplets
+    from stages.lib.optimisation.cost import block_triplets
 
     rng = np.random.default_rng(0)
     blocks = rng.normal(size=(4, 2, 3))

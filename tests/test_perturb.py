@@ -1,18 +1,18 @@
 """The perturbation set, the perturbed scene, the noisy drives, the refinement's search space
-and the figures of a batch of runs (stages.sim.perturb, trial, robust, search_space)."""
+and the figures of a batch of runs (stages.lib.physics.perturb, trial, robust, search_space)."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from stages.geometry import so3
-from stages.hands.kinematics import finger_fk
-from stages.hands.morphology import random_hand
-from stages.sim import robust
-from stages.sim.loop import MAX_POS_TOL, MAX_ROT_TOL_DEG
-from stages.sim.perturb import AXES, Perturbation, draw, n_links, perturbed_hand
-from stages.sim.search_space import Space
-from stages.sim.trial import NoisyDrives, Setup, scene_for
+from stages.lib.geometry import so3
+from stages.lib.hands.kinematics import finger_fk
+from stages.lib.hands.morphology import random_hand
+from stages.lib.physics import robust
+from stages.lib.physics.loop import MAX_POS_TOL, MAX_ROT_TOL_DEG
+from stages.lib.physics.perturb import AXES, Perturbation, draw, n_links, perturbed_hand
+from stages.lib.physics.search_space import Space
+from stages.lib.physics.trial import NoisyDrives, Setup, scene_for
 
 SET = {"samples": 40, "seed": 3, "mass": [0.8, 1.2], "friction": [0.6, 1.2],
        "position": 0.003, "rotation_deg": 3.0, "tip_radius": 0.0005, "link_length": 0.0005,

@@ -1,4 +1,4 @@
-"""The palm's default placement (``task.base: auto``, stages/grasp/placement.py) and the
+"""The palm's default placement (``task.base: auto``, stages/lib/grasp_analysis/placement.py) and the
 contacts stage's refusal of a grasp that cannot hold the object: a user's task, a cone mesh
 lifted and turned with ``contacts: auto``, runs from the side where the palm below would
 leave only the flat base; with the palm below given, the grasp is refused in one sentence."""
@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 
-from stages.grasp import placement
+from stages.lib.grasp_analysis import placement
 
 
 def test_every_candidate_palm_faces_the_object_from_its_distance_and_none_below_a_table():

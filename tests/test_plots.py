@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from stages.geometry.shapes import make_shape
+from stages.lib.geometry.shapes import make_shape
 from stages.grasp_quality.plots import plot_series, quality_over_time
-from stages.hands.reference import load
+from stages.lib.hands.reference import load
 from stages.motion.plots import goal_path
 from stages.reference_hand.plots import first_frame
 from stages.synthesis.plots import keyframe_figure
-from stages.viz.axes3d import pyplot
+from stages.lib.viz.axes3d import pyplot
 
 UNIT = r"\(.+\)$"  # a label ends with its unit in parentheses
 

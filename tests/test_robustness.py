@@ -15,11 +15,11 @@ from omegaconf import OmegaConf
 
 from pipeline import api
 from pipeline.cache import Entry
-from stages.hands.morphology import Hand
-from stages.sim import robust
-from stages.sim.perturb import n_links
-from stages.sim.search_space import put
-from stages.sim.trial import Setup, run_trial
+from stages.lib.hands.morphology import Hand
+from stages.lib.physics import robust
+from stages.lib.physics.perturb import n_links
+from stages.lib.physics.search_space import put
+from stages.lib.physics.trial import Setup, run_trial
 
 ARGS = ["task=sphere_translate", "profile=ci", "pipeline=robust", "robustness.samples=2",
         "profile.refine.popsize=2"]
@@ -126,7 +126,7 @@ def test_the_controller_is_not_told_the_draw(robust_run):
     controller's object feedback keeps the nominal mass in its gains."""
     from dataclasses import replace
 
-    from stages.sim.trial import execute, object_model
+    from stages.lib.physics.trial import execute, object_model
 
     setup, params, rb = _setup(robust_run[0])
     p = replace(robust.perturbation_set(rb, n_links(Hand.from_dict(setup.hand)))[0],
@@ -144,7 +144,7 @@ def test_the_controller_is_not_told_the_draw(robust_run):
 def test_a_worker_killed_during_a_batch_loses_no_trial(robust_run):
     import distributed
 
-    from stages.sim.evaluate import trials
+    from stages.lib.physics.evaluate import trials
 
     run = robust_run[0]
     setup, params, rb = _setup(run)
@@ -177,7 +177,7 @@ def test_a_worker_killed_during_a_batch_loses_no_trial(robust_run):
 
 
 def test_a_small_batch_runs_on_forked_processes_with_the_in_process_results(robust_run):
-    from stages.sim.evaluate import Forked, InProcess, can_fork, trials
+    from stages.lib.physics.evaluate import Forked, InProcess, can_fork, trials
 
     if not can_fork():
         pytest.skip("this system does not fork")

@@ -1,4 +1,4 @@
-"""Härtl's rolling kinematics (stages.hands.rolling): a fingertip rolled along an object's
+"""Härtl's rolling kinematics (stages.lib.hands.rolling): a fingertip rolled along an object's
 motion stays in contact, with the tangent planes together and no slip, checked by finite
 differences of the integrated trajectory; and the rolling rates solve the nine equations
 exactly for a three-joint finger."""
@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from stages.geometry import so3
-from stages.geometry.shapes import Egg, Sphere
-from stages.hands.kinematics import finger_fk, point_jacobian
-from stages.hands.morphology import Finger
-from stages.hands.rolling import integrate, rates
+from stages.lib.geometry import so3
+from stages.lib.geometry.shapes import Egg, Sphere
+from stages.lib.hands.kinematics import finger_fk, point_jacobian
+from stages.lib.hands.morphology import Finger
+from stages.lib.hands.rolling import integrate, rates
 
 
 def finger() -> Finger:

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from mcap.writer import Writer
 
-from stages.geometry import so3
-from stages.geometry.shapes import make_shape
-from stages.hands.export import to_urdf
-from stages.hands.morphology import random_hand
-from stages.viz.hand_scene import write_scene
+from stages.lib.geometry import so3
+from stages.lib.geometry.shapes import make_shape
+from stages.lib.hands.export import to_urdf
+from stages.lib.hands.morphology import random_hand
+from stages.lib.viz.hand_scene import write_scene
 from tests.mcap_check import (TfTree, check_tree_against_urdf, read_messages, tf_tree,
                               validate_mcap)
 from tests.test_hand_kinematics import load_hand

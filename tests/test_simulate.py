@@ -1,4 +1,4 @@
-"""The MuJoCo scene and the closed loop (stages.sim): a held object does not creep, every
+"""The MuJoCo scene and the closed loop (stages.lib.physics): a held object does not creep, every
 catalogue task's scene compiles with its object, table and gravity, hands are collision-free
 at rest, actuators and joint ranges are the hand's, and the track controller follows a
 plan."""
@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from stages.geometry import so3
-from stages.geometry.shapes import Sphere
-from stages.hands.analysis import ik_batch, joint_torques
-from stages.hands.kinematics import finger_fk
-from stages.hands.morphology import Finger, Hand
-from stages.sim.controllers import Plan, Track
-from stages.sim.loop import outcome, simulate
-from stages.sim.scene import Scene, SceneSettings, build_scene
+from stages.lib.geometry import so3
+from stages.lib.geometry.shapes import Sphere
+from stages.lib.hands.analysis import ik_batch, joint_torques
+from stages.lib.hands.kinematics import finger_fk
+from stages.lib.hands.morphology import Finger, Hand
+from stages.lib.physics.controllers import Plan, Track
+from stages.lib.physics.loop import outcome, simulate
+from stages.lib.physics.scene import Scene, SceneSettings, build_scene
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -120,7 +120,7 @@ def test_scene_carries_the_hands_actuators_ranges_and_the_objects_inertia():
 
 
 def test_coupled_joints_read_and_drive_as_one_coordinate():
-    from stages.hands.reference import load
+    from stages.lib.hands.reference import load
 
     from pipeline.app import compose_config
 
@@ -143,7 +143,7 @@ def test_coupled_joints_read_and_drive_as_one_coordinate():
 
 @pytest.mark.parametrize("hand_name", ["dlr2", "human", "karlsruhe"])
 def test_reference_hands_are_collision_free_at_rest(hand_name):
-    from stages.hands.reference import load
+    from stages.lib.hands.reference import load
 
     from pipeline.app import compose_config
 
@@ -161,7 +161,7 @@ def test_reference_hands_are_collision_free_at_rest(hand_name):
 def test_every_catalogue_scene_compiles_with_its_object_table_and_gravity():
     from pipeline.app import compose_config
     from pipeline.regress import catalogue
-    from stages.tasks.model import ObjectModel, gravity_vector, start_quat
+    from stages.lib.tasks.model import ObjectModel, gravity_vector, start_quat
 
     hand = three_finger_hand()
     for task in catalogue():
@@ -189,7 +189,7 @@ def test_a_table_contact_slides_with_the_tables_friction(table_mu, object_mu):
     """Floating and whole-hand plans put the table's mu on its contacts; so does the scene,
     whichever of the two geoms has the larger friction: a box pushed sideways on the table
     slides with kinetic friction table_mu * weight, opposing the slide."""
-    from stages.geometry.shapes import Box
+    from stages.lib.geometry.shapes import Box
 
     hand = three_finger_hand()
     half, mass = np.array([0.03, 0.03, 0.005]), 0.2  # a flat box: it hardly pitches
@@ -319,7 +319,7 @@ def test_a_falling_object_stops_the_run_and_is_reported_dropped():
     """Released from limp fingers it falls: the run stops once it falls faster than the
     bound with no finger on it (not metres later), and the outcome says dropped, falling,
     near where it left the plan."""
-    from stages.sim.loop import DROP_TIME, FALL_SPEED
+    from stages.lib.physics.loop import DROP_TIME, FALL_SPEED
 
     scene, q, _ = held_scene()
     t = np.array([0.0, 3.0])
@@ -367,8 +367,8 @@ def test_a_quiet_run_is_not_stopped():
 
 @pytest.mark.parametrize("hand_name", ["dlr2", "karlsruhe"])
 def test_the_scene_drives_the_hand_with_the_exported_hands_actuators(hand_name):
-    """hand.xml and the simulation's scene share their actuators (stages.hands.export)."""
-    from stages.hands.export import to_mjcf
+    """hand.xml and the simulation's scene share their actuators (stages.lib.hands.export)."""
+    from stages.lib.hands.export import to_mjcf
     from tests.test_hand_kinematics import load_hand
 
     hand = load_hand(hand_name)
@@ -446,7 +446,7 @@ def test_track_on_the_step_grid_is_track_off_it():
 
 
 def test_the_quick_blow_up_bound_passes_what_the_full_check_would():
-    from stages.sim.loop import QUICK_BOUND, SPEED_MAX, blow_up
+    from stages.lib.physics.loop import QUICK_BOUND, SPEED_MAX, blow_up
 
     lin = slice(0, 3)
     spin = np.array([False] * 3 + [True] * 4)

@@ -70,9 +70,9 @@ def test_simulated_run_follows_the_plan_and_says_so_in_its_artifacts(catalogue_o
     # with the same controller: their verdicts and the success rate from them
     from omegaconf import OmegaConf
 
-    from stages.hands.morphology import Hand
-    from stages.sim import robust
-    from stages.sim.perturb import n_links
+    from stages.lib.hands.morphology import Hand
+    from stages.lib.physics import robust
+    from stages.lib.physics.perturb import n_links
 
     runs = json.loads((entry / "perturbed.json").read_text())["runs"]
     assert len(runs) == metrics["perturbed_samples"] == cfg.profile.simulate.perturbed == 8

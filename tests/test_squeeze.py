@@ -1,4 +1,4 @@
-"""The track controller's internal squeeze (stages.sim.squeeze): forces in the null space of
+"""The track controller's internal squeeze (stages.lib.physics.squeeze): forces in the null space of
 the grasp map that bring every contact force inside a narrowed cone and above a floor, the
 smallest such; and the Jacobians that turn them into joint torques, against finite
 differences of MuJoCo's own kinematics."""
@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.sim.squeeze import Squeeze
+from stages.lib.physics.squeeze import Squeeze
 
 from tests.test_simulate import CENTRE, held_scene
 

@@ -12,8 +12,8 @@ import pytest
 from pipeline.app import compose_config
 from pipeline.cache import Entry
 from pipeline.runner import prepare, run_pipeline
-from stages.hands.kinematics import finger_fk, point_jacobian, tip_point
-from stages.hands.morphology import Hand
+from stages.lib.hands.kinematics import finger_fk, point_jacobian, tip_point
+from stages.lib.hands.morphology import Hand
 
 pytestmark = pytest.mark.slow
 
@@ -36,8 +36,8 @@ def run(outputs: Path, task: str, *overrides: str):
 def test_designed_hand_is_valid(outputs, task):
     import pinocchio as pin
 
-    from stages.design.solve import max_penetration, obstacles, plan_in_palm
-    from stages.tasks.model import ObjectModel, base_pose
+    from stages.lib.mechanism.solve import max_penetration, obstacles, plan_in_palm
+    from stages.lib.tasks.model import ObjectModel, base_pose
 
     cfg, result = run(outputs, task)
     rec = result.records["synthesis"]

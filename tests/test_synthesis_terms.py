@@ -4,11 +4,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.geometry import so3
-from stages.hands.kinematics import finger_fk, tip_point
-from stages.optim.cost import CostSum, check_jacobian
-from stages.optim.solver import levenberg_marquardt
-from stages.design.problem import TERMS, FingerSpec, SynthesisModel, SynthesisState
+from stages.lib.geometry import so3
+from stages.lib.hands.kinematics import finger_fk, tip_point
+from stages.lib.optimisation.cost import CostSum, check_jacobian
+from stages.lib.optimisation.solver import levenberg_marquardt
+from stages.lib.mechanism.problem import TERMS, FingerSpec, SynthesisModel, SynthesisState
 
 
 def random_problem(seed: int, K: int = 5, joints=(2, 3)):
@@ -51,7 +51,7 @@ def test_recovers_a_finger_that_can_track_the_targets():
     """Targets made by a known 3-joint finger are tracked within 0.1 mm."""
     rng = np.random.default_rng(5)
     K = 6
-    from stages.hands.morphology import Finger
+    from stages.lib.hands.morphology import Finger
 
     true = Finger("t", [0.02, 0.0, 0.0], so3.from_axis_angle(np.array([0, 1.0, 0]), -np.pi / 2),
                   [[0, 0, 1.0], [0, -1.0, 0], [0, -1.0, 0]], [0.03, 0.05, 0.04], -1.5, 1.5, 0.5)
@@ -77,8 +77,8 @@ def test_recovers_a_finger_that_can_track_the_targets():
 
 
 def test_collision_term_jacobian_and_sign():
-    from stages.hands import collision as col
-    from stages.design.collision_term import Collision, Obstacle
+    from stages.lib.hands import collision as col
+    from stages.lib.mechanism.collision_term import Collision, Obstacle
 
     model, x = random_problem(7, K=3)
     model.eps = 0.01
@@ -105,8 +105,8 @@ def test_collision_broad_phase_leaves_out_only_pairs_beyond_eps(monkeypatch):
     """The broad phase (bounding spheres over all keyframes at once, the table's plane) must
     drop only pairs whose penalty is zero: with it switched off, every pair goes to coal,
     and the residuals and Jacobian are the same."""
-    from stages.hands import collision as col
-    from stages.design.collision_term import Collision, Obstacle
+    from stages.lib.hands import collision as col
+    from stages.lib.mechanism.collision_term import Collision, Obstacle
 
     def term_value(model, x, broad: bool):
         K = model.K

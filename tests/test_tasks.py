@@ -8,9 +8,9 @@ from omegaconf import OmegaConf
 from pipeline.app import compose_config
 from pipeline.regress import catalogue
 from pipeline.runner import prepare
-from stages.geometry import so3
-from stages.tasks.model import ObjectModel
-from stages.tasks.motion import expand
+from stages.lib.geometry import so3
+from stages.lib.tasks.model import ObjectModel
+from stages.lib.tasks.motion import expand
 from tests.conftest import run_pipeline_cli
 
 TASKS = catalogue()

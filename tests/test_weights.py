@@ -19,14 +19,14 @@ STAGE_CONF = REPO / "conf" / "stage" / "default.yaml"
 
 def _registries() -> dict[str, tuple[str, ...]]:
     from stages.floating.solve import TERM_NAMES as floating
-    from stages.design.solve import TERM_NAMES as synthesis
+    from stages.lib.mechanism.solve import TERM_NAMES as synthesis
     from stages.whole_hand.solve import TERM_NAMES as whole_hand
 
     return {"floating": floating, "synthesis": synthesis, "whole_hand": whole_hand}
 
 
 def test_the_plain_names_are_the_cost_registries():
-    from stages.contact import names, terms
+    from stages.lib.floating_model import names, terms
 
     assert names.TERMS == tuple(terms.TERMS)
     assert set(names.PHYSICS) <= set(names.TERMS)
@@ -52,7 +52,7 @@ def test_the_yaml_weights_are_exactly_the_registered_terms(stage):
 
 def _floating_cost(weights):
     from stages.floating.solve import make_cost
-    from stages.geometry.shapes import Sphere
+    from stages.lib.geometry.shapes import Sphere
     from tests.test_floating_terms import random_model
 
     model, _ = random_model(Sphere(0.04), 0)
@@ -68,7 +68,7 @@ def _whole_hand_cost(weights):
 
 
 def _synthesis_cost(weights):
-    from stages.design.solve import make_cost
+    from stages.lib.mechanism.solve import make_cost
 
     return make_cost(weights, [])
 

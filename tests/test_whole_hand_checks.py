@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from stages.contact.problem import FloatingModel
-from stages.geometry import so3
-from stages.geometry.shapes import Sphere
-from stages.hands.morphology import Finger, Hand
+from stages.lib.floating_model.problem import FloatingModel
+from stages.lib.geometry import so3
+from stages.lib.geometry.shapes import Sphere
+from stages.lib.hands.morphology import Finger, Hand
 from stages.whole_hand.checks import contact_modes, joint_rates, subframe_penetration, verdict
 from stages.whole_hand.problem import WholeHandModel, WholeHandState
 from stages.whole_hand.solve import fixed_bodies

@@ -16,12 +16,12 @@ import pytest
 from pipeline.app import compose_config
 from pipeline.regress import BASELINES, catalogue
 from pipeline.runner import prepare, run_pipeline
-from stages.contact.bars import CATALOGUE_ROLLING_MIN, CATALOGUE_VALID_MIN, ROLLING_SLIDE_MAX
-from stages.geometry import so3
-from stages.geometry.shapes import make_shape
-from stages.hands import collision as col
-from stages.hands.kinematics import finger_fk, point_jacobian, tip_point
-from stages.hands.morphology import Hand
+from stages.lib.floating_model.bars import CATALOGUE_ROLLING_MIN, CATALOGUE_VALID_MIN, ROLLING_SLIDE_MAX
+from stages.lib.geometry import so3
+from stages.lib.geometry.shapes import make_shape
+from stages.lib.hands import collision as col
+from stages.lib.hands.kinematics import finger_fk, point_jacobian, tip_point
+from stages.lib.hands.morphology import Hand
 from tests.mcap_check import read_messages, validate_mcap
 from tests.physics import assert_executable, assert_plan_physics
 
@@ -234,7 +234,7 @@ def test_egg_on_the_karlsruhe_hand_rolls_as_hartls_kinematics_say(catalogue_outp
     eqs. 2.20-2.32, RK4) from the plan's first frame along the plan's object path, stays
     within 1 mm of the optimised fingertip contact and 2 degrees of the optimised joints; the
     figure of both is written."""
-    from stages.hands.rolling import integrate
+    from stages.lib.hands.rolling import integrate
 
     cfg, result = run(catalogue_outputs, "egg_rotate", "karlsruhe")
     rec = result.records["whole_hand"]

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from stages.geometry import so3
-from stages.hands.kinematics import finger_fk
-from stages.hands.morphology import Finger
+from stages.lib.geometry import so3
+from stages.lib.hands.kinematics import finger_fk
+from stages.lib.hands.morphology import Finger
 from stages.whole_hand.solve import (FRONT_ANGLE_KEEP_DEG, FRONT_ANGLE_START_DEG,
                                      frontal_start)
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.geometry import so3
-from stages.geometry.shapes import Box, Sphere
-from stages.hands.morphology import Finger, Hand, random_hand
-from stages.optim.cost import check_jacobian
+from stages.lib.geometry import so3
+from stages.lib.geometry.shapes import Box, Sphere
+from stages.lib.hands.morphology import Finger, Hand, random_hand
+from stages.lib.optimisation.cost import check_jacobian
 from stages.whole_hand.collision_term import Collision, FixedBody
 from stages.whole_hand.problem import WholeHandModel, WholeHandState
 from stages.whole_hand.terms import HAND_TERMS, floating_terms
@@ -105,7 +105,7 @@ def test_floating_terms_on_the_whole_hand_state(name):
 @pytest.mark.parametrize("shape", [Sphere(0.03), Box(np.array([0.03, 0.02, 0.025]))],
                          ids=lambda s: s.kind)
 def test_collision_jacobian_includes_the_moving_object(shape, substeps):
-    from stages.hands import collision as col
+    from stages.lib.hands import collision as col
 
     for seed in range(3):
         model, x = random_problem(10 + seed, shape=shape)
@@ -158,8 +158,8 @@ def test_collision_residuals_are_coal_penetrations(shape):
     """At the frames, the term's nonzero residuals are sqrt(g(pen)) of coal's penetrations of
     every pair it covers: bodies of different fingers, each body with the object and the
     table, and each body not starting on the palm with the palm."""
-    from stages.geometry.penalty import sqrt_g
-    from stages.hands import collision as col
+    from stages.lib.geometry.penalty import sqrt_g
+    from stages.lib.hands import collision as col
     from stages.whole_hand.solve import fixed_bodies
 
     model, x = random_problem(21, shape=shape)

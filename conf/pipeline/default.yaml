@@ -60,12 +60,12 @@ objective: ${hand.stage}.joints_total
 # the bars each stage's checks hold its figures to, shown in the run report
 bars: stages.checks.bars
 # what `python -m pipeline.compare` shows of each hand's run of a task
-comparison: stages.hands.comparison.figures
+comparison: stages.lib.hands.comparison.figures
 # the one hand `python -m pipeline multitask=[...]` designs for several tasks
-shared_design: stages.design.shared.build
+shared_design: stages.lib.mechanism.shared.build
 validators:
-  - stages.tasks.validate.check_task
-  - stages.tasks.validate.check_inertia
-  - stages.hands.validate.check_hand
+  - stages.lib.tasks.validate.check_task
+  - stages.lib.tasks.validate.check_inertia
+  - stages.lib.hands.validate.check_hand
   - stages.params.check_params
-  - stages.tasks.validate.check_size
+  - stages.lib.tasks.validate.check_size

@@ -1,4 +1,4 @@
-# The perturbation set (stages.sim.perturb): `samples` seeded draws of how the bench differs
+# The perturbation set (stages.lib.physics.perturb): `samples` seeded draws of how the bench differs
 # from the nominal model the plan was made for, each one simulation of the plan under
 # stage.simulate's controller, which is not told. Draws are uniform within the ranges (the
 # start offsets within a ball), the torque noise Gaussian and white.

@@ -4,7 +4,7 @@ With ``task.contacts: auto`` it chooses ``task.n_contacts`` points on the surfac
 start pose that maximise the exact-cone epsilon, reachable from the palm's side and clear of
 the table along the commanded path (the motion stage's), off the surface's edges and more
 than two fingertip radii apart (multi-start over
-surface samples, seeded; stages.grasp.choice). With contacts given in the task it keeps them
+surface samples, seeded; stages.lib.grasp_analysis.choice). With contacts given in the task it keeps them
 and measures the same figures, so a hand-written grasp and a chosen one read alike.
 
 The entry holds the contacts (object frame) that the floating and whole-hand stages start
@@ -21,10 +21,10 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from pipeline.errors import StageFailed
-from stages.grasp import placement
-from stages.grasp.choice import Grasp, Limits, choose, surface_samples
-from stages.tasks.model import ObjectModel
-from stages.viz.contacts import contacts_figure
+from stages.lib.grasp_analysis import placement
+from stages.lib.grasp_analysis.choice import Grasp, Limits, choose, surface_samples
+from stages.lib.tasks.model import ObjectModel
+from stages.lib.viz.contacts import contacts_figure
 
 
 def run(ctx: Any) -> dict[str, Any]:

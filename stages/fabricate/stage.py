@@ -11,7 +11,7 @@ each drive's peak torque and speed with the servo that covers it), ``fabrication
 (the checks) and ``assembly.png``.
 
 The export is checked from the written files against the exported URDF (see
-:mod:`stages.hands.fabrication_check`); a check that fails fails the stage, its files kept
+:mod:`stages.lib.hands.fabrication_check`); a check that fails fails the stage, its files kept
 in the run for inspection.
 """
 from __future__ import annotations
@@ -24,11 +24,11 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from pipeline.errors import StageFailed
-from stages.geometry.stl import write_stl
-from stages.hands import bom
-from stages.hands import fabrication as fab
-from stages.hands.fabrication_check import check_export
-from stages.hands.morphology import Hand
+from stages.lib.geometry.stl import write_stl
+from stages.lib.hands import bom
+from stages.lib.hands import fabrication as fab
+from stages.lib.hands.fabrication_check import check_export
+from stages.lib.hands.morphology import Hand
 
 
 def run(ctx: Any) -> dict[str, Any]:
@@ -128,10 +128,10 @@ def simulated_runs(ctx: Any, plan_entry: Any, hand: Hand) -> list[dict[str, Any]
     its drives sized by what the runs asked of them."""
     if "simulate" in ctx.inputs:
         return recorded_runs(ctx.inputs["simulate"])
-    from stages.sim import robust
-    from stages.sim.evaluate import trials
-    from stages.sim.perturb import n_links
-    from stages.sim.trial import Setup
+    from stages.lib.physics import robust
+    from stages.lib.physics.evaluate import trials
+    from stages.lib.physics.perturb import n_links
+    from stages.lib.physics.trial import Setup
 
     c = ctx.cfg
     task, obj, params, rb = (OmegaConf.to_container(n, resolve=True)

@@ -7,9 +7,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from stages.contact.problem import FloatingModel, FloatingState
-from stages.geometry.mesh import surface_mesh
-from stages.viz import scene as fx
+from stages.lib.floating_model.problem import FloatingModel, FloatingState
+from stages.lib.geometry.mesh import surface_mesh
+from stages.lib.viz import scene as fx
 
 
 def write_scene(path: Path, model: FloatingModel, s: FloatingState, t: np.ndarray,

@@ -7,13 +7,13 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from stages.contact.build import bounds, variable_scale
-from stages.contact.names import PHYSICS
-from stages.contact.problem import FloatingModel, FloatingState, required_wrench
-from stages.contact.terms import TERMS
-from stages.geometry import so3
-from stages.optim.cost import CostSum, check_weights
-from stages.optim.solver import levenberg_marquardt
+from stages.lib.floating_model.build import bounds, variable_scale
+from stages.lib.floating_model.names import PHYSICS
+from stages.lib.floating_model.problem import FloatingModel, FloatingState, required_wrench
+from stages.lib.floating_model.terms import TERMS
+from stages.lib.geometry import so3
+from stages.lib.optimisation.cost import CostSum, check_weights
+from stages.lib.optimisation.solver import levenberg_marquardt
 
 #: every term of the floating cost: the floating-contact terms
 TERM_NAMES = tuple(TERMS)

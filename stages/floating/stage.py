@@ -14,16 +14,16 @@ import numpy as np
 
 from pipeline.errors import StageFailed
 from pipeline.progress import Iterations
-from stages.contact.build import build_model
-from stages.contact.postprocess import postprocess
-from stages.contact.problem import FloatingState
-from stages.contact.executability import executability, failures
-from stages.contact.validity import check, exact_force_bound, exact_torque_bound
+from stages.lib.floating_model.build import build_model
+from stages.lib.floating_model.postprocess import postprocess
+from stages.lib.floating_model.problem import FloatingState
+from stages.lib.floating_model.executability import executability, failures
+from stages.lib.floating_model.validity import check, exact_force_bound, exact_torque_bound
 from stages.floating import plots
 from stages.floating.scene import write_scene
 from stages.floating.solve import initial_guess, solve
 from stages.nodes import stage_nodes
-from stages.tasks.model import ObjectModel
+from stages.lib.tasks.model import ObjectModel
 
 
 @dataclass

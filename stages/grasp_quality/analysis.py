@@ -8,12 +8,12 @@ from typing import Any
 
 import numpy as np
 
-from stages.geometry import so3
+from stages.lib.geometry import so3
 from stages.grasp_quality.forces import GraspForces
-from stages.grasp.wrench import (exact_epsilon, l1_quality, linf_epsilon,
+from stages.lib.grasp_analysis.wrench import (exact_epsilon, l1_quality, linf_epsilon,
                                  linf_quality, pyramid_edges, wrench_maps, wrenches)
-from stages.hands.kinematics import finger_fk, point_jacobian, tip_point
-from stages.hands.morphology import Hand
+from stages.lib.hands.kinematics import finger_fk, point_jacobian, tip_point
+from stages.lib.hands.morphology import Hand
 
 #: pyramid edge counts whose linearisation error against the exact cone is reported
 LINEARISATION_EDGES = (4, 8, 16)

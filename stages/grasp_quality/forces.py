@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stages.geometry.so3 import tangent_basis
+from stages.lib.geometry.so3 import tangent_basis
 
 BIG = 1e4  # bound on an inactive contact's force (N): 0 when its activity is 0
 #: weight of the L1 penalty on the balance residual: exact (the residual is 0) wherever the

@@ -17,12 +17,12 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from pipeline.errors import StageFailed
-from stages.geometry import so3
+from stages.lib.geometry import so3
 from stages.grasp_quality.analysis import (LINEARISATION_EDGES, FrameAnalysis, HandFrames,
                                            required_wrenches)
 from stages.grasp_quality.plots import quality_over_time
-from stages.hands.morphology import Hand
-from stages.tasks.model import ObjectModel
+from stages.lib.hands.morphology import Hand
+from stages.lib.tasks.model import ObjectModel
 
 
 def _hand(entry: Any, arrays: dict[str, np.ndarray]) -> HandFrames | None:

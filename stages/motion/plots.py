@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from stages.geometry import so3
-from stages.viz.axes3d import MM, frame_axes, pyplot
+from stages.lib.geometry import so3
+from stages.lib.viz.axes3d import MM, frame_axes, pyplot
 
 
 def goal_path(out: Path, path: Any, title: str) -> list[Any]:

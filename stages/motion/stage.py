@@ -11,10 +11,10 @@ from typing import Any
 import numpy as np
 from omegaconf import OmegaConf
 
-from stages.geometry import so3
+from stages.lib.geometry import so3
 from stages.motion.plots import goal_path
-from stages.tasks.model import ObjectModel, gravity_vector
-from stages.tasks.motion import expand
+from stages.lib.tasks.model import ObjectModel, gravity_vector
+from stages.lib.tasks.motion import expand
 
 
 def run(ctx: Any) -> dict[str, Any]:

@@ -12,13 +12,13 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from pipeline.errors import StageFailed
-from stages.geometry import so3
-from stages.hands.assign import assign_fingers
-from stages.hands.export import write as write_hand
-from stages.hands.kinematics import hand_fk
-from stages.hands.reference import load
+from stages.lib.geometry import so3
+from stages.lib.hands.assign import assign_fingers
+from stages.lib.hands.export import write as write_hand
+from stages.lib.hands.kinematics import hand_fk
+from stages.lib.hands.reference import load
 from stages.reference_hand.plots import first_frame
-from stages.tasks.model import ObjectModel, base_pose
+from stages.lib.tasks.model import ObjectModel, base_pose
 
 #: a contact counts as reachable within this distance (m)
 REACH_TOL = 1e-3

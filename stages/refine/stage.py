@@ -6,8 +6,8 @@ damping, the grasp's squeeze, the object-pose feedback), each mapped onto [0, 1]
 range; CMA-ES (Hansen's ``cma``) starts at the nominal settings with a step of
 ``sigma0`` of every range. Each candidate runs on the same ``profile.refine.samples``
 training draws (common draws make candidates comparable); its cost is the failure rate plus
-``error_weight`` times the mean capped error (stages.sim.robust.cost). One generation's
-candidates times draws are one batch of Dask tasks (stages.sim.evaluate).
+``error_weight`` times the mean capped error (stages.lib.physics.robust.cost). One generation's
+candidates times draws are one batch of Dask tasks (stages.lib.physics.evaluate).
 
 The best settings seen (the nominal ones unless a candidate beats them on the training
 draws) are then judged on the held-out set of the ``robustness`` stage, whose runs with the
@@ -25,14 +25,14 @@ from typing import Any
 import numpy as np
 from omegaconf import OmegaConf
 
-from stages.hands.morphology import Hand
-from stages.sim import robust
-from stages.sim.evaluate import trials
-from stages.sim.loop import MAX_POS_TOL, MAX_ROT_TOL_DEG
-from stages.sim.perturb import n_links
-from stages.sim.search_space import Space
-from stages.sim.trial import Setup
-from stages.viz.robustness import search_history, success_by_axis
+from stages.lib.hands.morphology import Hand
+from stages.lib.physics import robust
+from stages.lib.physics.evaluate import trials
+from stages.lib.physics.loop import MAX_POS_TOL, MAX_ROT_TOL_DEG
+from stages.lib.physics.perturb import n_links
+from stages.lib.physics.search_space import Space
+from stages.lib.physics.trial import Setup
+from stages.lib.viz.robustness import search_history, success_by_axis
 
 #: the hand's files the entry carries, from the whole-hand entry
 HAND_FILES = ("hand.urdf", "hand.xml", "morphology.json")

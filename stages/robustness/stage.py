@@ -5,7 +5,7 @@ friction, start pose, fingertip radius and link lengths, torque noise) with
 
 Reports the success rate (DESIGN 11's success per run), percentiles of the largest position
 and orientation errors, how many runs failed of each cause, and a figure of every run's
-error against each perturbation axis. The runs go to Dask (stages.sim.evaluate). A low
+error against each perturbation axis. The runs go to Dask (stages.lib.physics.evaluate). A low
 success rate is a finding, not a failed stage.
 """
 from __future__ import annotations
@@ -15,13 +15,13 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
-from stages.hands.morphology import Hand
-from stages.sim import robust
-from stages.sim.evaluate import trials
-from stages.sim.loop import MAX_POS_TOL, MAX_ROT_TOL_DEG
-from stages.sim.perturb import AXES, n_links
-from stages.sim.trial import Setup
-from stages.viz.robustness import success_by_axis
+from stages.lib.hands.morphology import Hand
+from stages.lib.physics import robust
+from stages.lib.physics.evaluate import trials
+from stages.lib.physics.loop import MAX_POS_TOL, MAX_ROT_TOL_DEG
+from stages.lib.physics.perturb import AXES, n_links
+from stages.lib.physics.trial import Setup
+from stages.lib.viz.robustness import success_by_axis
 
 
 def run(ctx: Any) -> dict[str, Any]:

@@ -14,9 +14,9 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from pipeline.errors import StageFailed
-from stages.design.shared import read
-from stages.hands.export import write as write_hand
-from stages.hands.morphology import Hand
+from stages.lib.mechanism.shared import read
+from stages.lib.hands.export import write as write_hand
+from stages.lib.hands.morphology import Hand
 
 
 def run(ctx: Any) -> dict[str, Any]:

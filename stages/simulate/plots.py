@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stages.geometry import so3
+from stages.lib.geometry import so3
 
 
 def _plt():

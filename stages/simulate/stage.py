@@ -1,7 +1,7 @@
 """Stage ``simulate``: the whole-hand plan executed in MuJoCo, as a check by physics the plan
 was not optimised against (DESIGN 11).
 
-The scene (stages.sim.scene) holds the hand from the whole-hand entry, the object as a free
+The scene (stages.lib.physics.scene) holds the hand from the whole-hand entry, the object as a free
 body and the table; the hand starts at the plan's first joint positions and the object at
 its first pose, at rest. The controller (``stage.simulate.controller``) drives the hand's
 actuators over the plan's duration; the run is then judged against the planned object path:
@@ -14,7 +14,7 @@ perturbation set (the ``robustness`` group, the robustness stage's draws) are ru
 same controller, set up on the nominal model and not told: their success rate, error
 percentiles, failure causes and the worst draw's cause are reported (``success_rate``,
 ``perturbed_*``), not judged. They run on the process's Dask client when it has one, else
-in the stage's process (stages.sim.evaluate).
+in the stage's process (stages.lib.physics.evaluate).
 """
 from __future__ import annotations
 
@@ -24,18 +24,18 @@ from typing import Any
 import numpy as np
 
 from pipeline.errors import StageFailed
-from stages.geometry import so3
-from stages.hands.kinematics import finger_fk
-from stages.hands.morphology import Hand
+from stages.lib.geometry import so3
+from stages.lib.hands.kinematics import finger_fk
+from stages.lib.hands.morphology import Hand
 from stages.nodes import stage_nodes
-from stages.sim.controllers import Track
-from stages.sim.impedance import ObjectImpedance
-from stages.sim import robust
-from stages.sim.evaluate import trials
-from stages.sim.perturb import n_links
-from stages.sim.trial import Setup, execute, object_model
+from stages.lib.physics.controllers import Track
+from stages.lib.physics.impedance import ObjectImpedance
+from stages.lib.physics import robust
+from stages.lib.physics.evaluate import trials
+from stages.lib.physics.perturb import n_links
+from stages.lib.physics.trial import Setup, execute, object_model
 from stages.simulate import plots
-from stages.viz.hand_scene import write_scene
+from stages.lib.viz.hand_scene import write_scene
 
 
 def coordinate_names(hand: Hand) -> list[str]:

@@ -6,9 +6,9 @@ from typing import Any
 
 import numpy as np
 
-from stages.hands.kinematics import hand_fk
-from stages.viz.hand_plot import MM, draw_hand, draw_object, frame_axes, pyplot
-from stages.geometry.mesh import surface_mesh
+from stages.lib.hands.kinematics import hand_fk
+from stages.lib.viz.hand_plot import MM, draw_hand, draw_object, frame_axes, pyplot
+from stages.lib.geometry.mesh import surface_mesh
 
 
 def keyframe_figure(out: Path, hand: Any, q: np.ndarray, P: Any, shape: Any, title: str,

@@ -1,6 +1,6 @@
 """The designed hand at the keyframes as a Foxglove scene: the hand's URDF tree on ``/tf``, its
 joint angles on ``/joint_states``, the object, the keyframe contact targets and the planned
-forces (stages/viz/hand_scene.py)."""
+forces (stages/lib/viz/hand_scene.py)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -8,10 +8,10 @@ from typing import Any
 
 import numpy as np
 
-from stages.geometry import so3
-from stages.hands.morphology import Hand
-from stages.design.solve import PlanInPalm
-from stages.viz.hand_scene import write_scene as write_hand_scene
+from stages.lib.geometry import so3
+from stages.lib.hands.morphology import Hand
+from stages.lib.mechanism.solve import PlanInPalm
+from stages.lib.viz.hand_scene import write_scene as write_hand_scene
 
 
 def write_scene(path: Path, hand: Hand, q: np.ndarray, P: PlanInPalm, shape: Any,

@@ -15,16 +15,16 @@ import numpy as np
 
 from pipeline.errors import StageFailed
 from pipeline.progress import counter
-from stages.geometry import so3
-from stages.hands.bars import KEYFRAME_LIMIT_TOL, KEYFRAME_PENETRATION_TOL
-from stages.hands.export import write as write_hand
-from stages.hands.kinematics import hand_fk
+from stages.lib.geometry import so3
+from stages.lib.hands.bars import KEYFRAME_LIMIT_TOL, KEYFRAME_PENETRATION_TOL
+from stages.lib.hands.export import write as write_hand
+from stages.lib.hands.kinematics import hand_fk
 from stages.nodes import stage_nodes
 from stages.synthesis.plots import keyframe_figure
 from stages.synthesis.scene import write_scene
-from stages.design.solve import (contact_points, design_loop, keyframe_q, max_penetration,
+from stages.lib.mechanism.solve import (contact_points, design_loop, keyframe_q, max_penetration,
                                  obstacles, plan_in_palm, select_keyframes, to_hand)
-from stages.tasks.model import ObjectModel, base_pose
+from stages.lib.tasks.model import ObjectModel, base_pose
 
 
 def _mapper():

@@ -12,13 +12,13 @@ from typing import Any
 
 import numpy as np
 
-from stages.contact.bars import (FINGER_CONE_SLACK, JOINT_STEP_MAX_DEG, KINETIC_ANGLE_MAX_DEG,
+from stages.lib.floating_model.bars import (FINGER_CONE_SLACK, JOINT_STEP_MAX_DEG, KINETIC_ANGLE_MAX_DEG,
                                  KINETIC_RATIO_MIN, LIMIT_TOL, PENETRATION_TOL, SLIDE_STEP,
                                  SUBFRAME_SAMPLES, TIP_TOL)
-from stages.geometry import so3
-from stages.hands import collision as col
-from stages.hands import rolling
-from stages.hands.kinematics import finger_fk
+from stages.lib.geometry import so3
+from stages.lib.hands import collision as col
+from stages.lib.hands import rolling
+from stages.lib.hands.kinematics import finger_fk
 from stages.whole_hand.collision_term import Samples
 from stages.whole_hand.problem import WholeHandState
 
@@ -192,7 +192,7 @@ def contact_modes(s: WholeHandState, series: dict | None = None) -> dict[str, An
 
 
 def rolling_check(s: WholeHandState, series: dict | None = None) -> dict[str, Any]:
-    """Härtl's rolling kinematics as a cross-check (stages.hands.rolling): each contact span,
+    """Härtl's rolling kinematics as a cross-check (stages.lib.hands.rolling): each contact span,
     integrated by pure rolling from the plan's first frame of the span along the plan's
     object path, against the plan's joints and fingertip contact points. Exact agreement
     needs a finger whose rolling is determined by the object's motion (three joints); with

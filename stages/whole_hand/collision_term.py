@@ -12,7 +12,7 @@ are those of a frame, split (1 - s) and s between the two frames.
 
 Penetrations between finger bodies (capsules and spheres) and of finger bodies with
 half-spaces (palm, table) and with a sphere, capsule or box object are closed forms
-(stages.hands.capsules), vectorised over every sample and pair; against any other body, and
+(stages.lib.hands.capsules), vectorised over every sample and pair; against any other body, and
 where a link's axis enters a box, they come from coal. Each has witness points and
 the normal n from body 1 to body 2; with
 the witnesses held in their bodies (the envelope theorem), d pen = n . (d w_1 - d w_2). A
@@ -26,11 +26,11 @@ from typing import Any
 
 import numpy as np
 
-from stages.geometry import so3
-from stages.geometry.penalty import sqrt_g
-from stages.hands import collision as col
-from stages.optim.cost import Residual, TripletBuilder
-from stages.hands.kinematics import finger_fk
+from stages.lib.geometry import so3
+from stages.lib.geometry.penalty import sqrt_g
+from stages.lib.hands import collision as col
+from stages.lib.optimisation.cost import Residual, TripletBuilder
+from stages.lib.hands.kinematics import finger_fk
 from stages.whole_hand.problem import WholeHandState, coupling_matrix
 
 

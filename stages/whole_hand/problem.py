@@ -3,7 +3,7 @@ state.
 
 The morphology is fixed. Over every frame the variables are the floating ones (object pose,
 contact forces, contact points on the object, contact invariants; see
-:mod:`stages.contact.problem`) followed by the joint coordinates q_t of the hand and, per
+:mod:`stages.lib.floating_model.problem`) followed by the joint coordinates q_t of the hand and, per
 hand contact, the contact point u_tj on its fingertip (an offset from the tip centre in the
 last link's frame). The contact invariants c come from the floating plan and are held (their
 bounds are equal): 000 re-optimises the motion for the hand, not the contact schedule.
@@ -17,9 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from stages.contact.problem import FloatingModel, FloatingState
-from stages.hands.kinematics import ChainState, finger_fk, point_jacobian, tip_point
-from stages.hands.morphology import Finger, Hand
+from stages.lib.floating_model.problem import FloatingModel, FloatingState
+from stages.lib.hands.kinematics import ChainState, finger_fk, point_jacobian, tip_point
+from stages.lib.hands.morphology import Finger, Hand
 
 
 def coupling_matrix(f: Finger) -> np.ndarray:

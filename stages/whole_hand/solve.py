@@ -5,19 +5,19 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from stages.contact.bars import JOINT_STEP_MAX_DEG
-from stages.contact.build import bounds as floating_bounds
-from stages.contact.build import variable_scale as floating_scale
-from stages.contact.problem import FloatingModel, FloatingState
-from stages.contact.terms import TERMS as FLOATING_TERMS
-from stages.geometry import so3
-from stages.hands import collision as col
-from stages.hands import rolling
-from stages.hands.analysis import REACH_TOL, ik_batch, track_ik
-from stages.hands.kinematics import finger_fk
-from stages.hands.morphology import Finger
-from stages.optim.cost import CostSum, check_weights
-from stages.optim.solver import SolveResult, levenberg_marquardt
+from stages.lib.floating_model.bars import JOINT_STEP_MAX_DEG
+from stages.lib.floating_model.build import bounds as floating_bounds
+from stages.lib.floating_model.build import variable_scale as floating_scale
+from stages.lib.floating_model.problem import FloatingModel, FloatingState
+from stages.lib.floating_model.terms import TERMS as FLOATING_TERMS
+from stages.lib.geometry import so3
+from stages.lib.hands import collision as col
+from stages.lib.hands import rolling
+from stages.lib.hands.analysis import REACH_TOL, ik_batch, track_ik
+from stages.lib.hands.kinematics import finger_fk
+from stages.lib.hands.morphology import Finger
+from stages.lib.optimisation.cost import CostSum, check_weights
+from stages.lib.optimisation.solver import SolveResult, levenberg_marquardt
 from stages.whole_hand.collision_term import Collision, FixedBody
 from stages.whole_hand.problem import WholeHandModel, WholeHandState
 from stages.whole_hand.terms import HAND_TERMS, floating_terms
@@ -187,7 +187,7 @@ def initial_q(model: WholeHandModel, xf: np.ndarray, key_frames: np.ndarray,
 def roll_span(model: WholeHandModel, fs: FloatingState, j: int, f: Finger, span: np.ndarray,
               q: np.ndarray, u: np.ndarray, r: np.ndarray) -> bool:
     """Replace one contact span of the start by pure rolling (Härtl's rolling kinematics,
-    stages.hands.rolling) from its first frame along the object's path, where the rolled
+    stages.lib.hands.rolling) from its first frame along the object's path, where the rolled
     finger keeps its joint limits and its equations hold (a finger with fewer than three
     joints cannot roll along an arbitrary path); q (T, dof), u (T, 3) and r (T, 3) are
     updated in place. Whether the span was replaced."""

@@ -19,18 +19,18 @@ from omegaconf import OmegaConf
 
 from pipeline.errors import StageFailed
 from pipeline.progress import Iterations
-from stages.contact.build import build_model
-from stages.contact.postprocess import postprocess
-from stages.contact.validity import check, force_bound, torque_bound
-from stages.geometry import so3
-from stages.hands.morphology import Hand
+from stages.lib.floating_model.build import build_model
+from stages.lib.floating_model.postprocess import postprocess
+from stages.lib.floating_model.validity import check, force_bound, torque_bound
+from stages.lib.geometry import so3
+from stages.lib.hands.morphology import Hand
 from stages.nodes import stage_nodes
-from stages.tasks.model import ObjectModel
+from stages.lib.tasks.model import ObjectModel
 from stages.whole_hand import plots
 from stages.whole_hand.checks import (contact_modes, grip, joint_rates, rolling_check,
                                       sliding_steps, subframe_penetration, verdict)
 from stages.whole_hand.problem import WholeHandModel, WholeHandState
-from stages.viz.hand_scene import write_scene
+from stages.lib.viz.hand_scene import write_scene
 from stages.whole_hand.solve import (fixed_bodies, hand_checks, initial_q, plan_vector, solve,
                                      tip_axes, torque_map)
 

@@ -1,7 +1,7 @@
 """The terms of 000's whole-hand optimisation (000_7e9d3ee881eab68b.txt, "Step 3: Whole Hand
 Optimization"), each a residual with an exact sparse Jacobian:
 
-    (every floating term)        on the floating variables, as in stages.contact.terms
+    (every floating term)        on the floating variables, as in stages.lib.floating_model.terms
     ci_finger                    c (p_finger - r_object)         the fingertip point is the
                                  contact point (both in the world)
     fingertipSurface             |u| - r_tip                     u on the fingertip sphere
@@ -38,13 +38,13 @@ from typing import Any
 
 import numpy as np
 
-from stages.contact.bars import JOINT_STEP_MAX_DEG
-from stages.contact.terms import TERMS as FLOATING_TERMS
-from stages.geometry import so3
-from stages.geometry.penalty import front_residuals, limit_residuals, rate_residuals
-from stages.hands.controllability import null_residual
-from stages.hands.kinematics import point_jacobian, tip_jacobian_derivatives
-from stages.optim.cost import Residual, TripletBuilder
+from stages.lib.floating_model.bars import JOINT_STEP_MAX_DEG
+from stages.lib.floating_model.terms import TERMS as FLOATING_TERMS
+from stages.lib.geometry import so3
+from stages.lib.geometry.penalty import front_residuals, limit_residuals, rate_residuals
+from stages.lib.hands.controllability import null_residual
+from stages.lib.hands.kinematics import point_jacobian, tip_jacobian_derivatives
+from stages.lib.optimisation.cost import Residual, TripletBuilder
 from stages.whole_hand.problem import (ContactKinematics, WholeHandState, coupling_matrix)
 
 
