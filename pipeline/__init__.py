@@ -8,6 +8,14 @@ from pipeline import numerics as _numerics
 
 _numerics.pin()
 
+import os as _os
+import sys as _sys
+
+if _sys.platform.startswith("linux"):
+    # MuJoCo's offscreen renderer without a display (the simulated run's pictures): EGL,
+    # read when MuJoCo is first imported, unless the environment chose a backend already
+    _os.environ.setdefault("MUJOCO_GL", "egl")
+
 from omegaconf import OmegaConf as _OmegaConf
 
 if not _OmegaConf.has_resolver("eq"):

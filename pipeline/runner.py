@@ -147,7 +147,7 @@ def prepare(cfg: DictConfig) -> tuple[dict, Dag, list[str], set[str]]:
     # the validators first: a bad group value (hand.kind) is named before the DAG it shapes
     run_validators(cfg, list(container["pipeline"].get("validators") or ()))
     # the run report's bars, the hand comparison's figures, the multi-task design
-    for key in ("bars", "comparison", "shared_design"):
+    for key in ("bars", "summary", "comparison", "shared_design"):
         if container["pipeline"].get(key):
             check_target(container["pipeline"][key], f"pipeline.{key}")
     dag = Dag.from_config(container["pipeline"]["stages"])

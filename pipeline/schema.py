@@ -202,6 +202,9 @@ class PipelineConfig:
     #: callable ``bars(config) -> {stage: [{check, figure, op, bar}]}``: the bars the run
     #: report shows each stage's figures against (None: the stages' verdicts only)
     bars: Optional[str] = None
+    #: callable ``summary(run_dir, manifest) -> {rows: [[label, value]], pictures: [{src, alt,
+    #: caption}]}``: what the run report shows first (None: no summary)
+    summary: Optional[str] = None
     #: callable ``figures(run) -> {row, epsilon, reason}``: what ``python -m pipeline.compare``
     #: shows of each hand's run (None: the comparison is not available)
     comparison: Optional[str] = None

@@ -280,3 +280,39 @@ def test_a_pruned_entry_is_named_by_the_report_and_the_bundle(tmp_path, fixture_
     assert res.returncode == 0
     assert res.stderr.strip().splitlines() == [
         "report: --bundle: b: its cache entry is gone (pruned); bundled without its files"]
+
+
+def test_the_summary_comes_first_with_the_verdicts_the_hand_and_the_rendered_run(tmp_path):
+    """``pipeline.summary`` (stages.summary): the simulated runs' verdicts, the hand, the key
+    figures and the rendered run, above the stages."""
+    run = tmp_path / "runs" / "r"
+    sim = tmp_path / "cache" / "simulate" / "k"
+    sim.mkdir(parents=True)
+    run.mkdir(parents=True)
+    (run / "simulate").symlink_to(sim, target_is_directory=True)
+    _png(sim / "render.png")
+    _png(sim / "run.webp")
+    hand = run / "whole_hand"
+    hand.mkdir()
+    (hand / "morphology.json").write_text(json.dumps({"name": "designed", "fingers": [
+        {"axes": [[0, 0, 1]] * 3, "lengths": [0.04, 0.04, 0.03]},
+        {"axes": [[0, 0, 1]] * 2, "lengths": [0.05, 0.05]}]}))
+    (run / "config.yaml").write_text(
+        "task:\n  name: summarised\npipeline:\n  summary: stages.summary.run_summary\n"
+        "  stages:\n    simulate: {summary: []}\n")
+    metrics = {"success": True, "success_rate": 0.75, "perturbed_samples": 8,
+               "position_error_max": 0.002, "status": "ok"}
+    (run / "manifest.json").write_text(json.dumps({
+        "run_dir": str(run), "selected": ["simulate"], "complete": True, "ok": True,
+        "stages": {"simulate": {"key": "k", "state": "computed", "status": "ok",
+                                "seconds": 1.0, "path": str(sim), "reason": "",
+                                "metrics": metrics}}}))
+    html = write_run_report(run).read_text()
+    top = html.split('id="summary"')[1].split('id="config"')[0]
+    assert html.index('id="summary"') < html.index('id="stage-simulate"')
+    assert "simulate/render.png" in top and "simulate/run.webp" in top
+    assert "75 % of 8 draws" in top and ">success<" in top
+    assert "2 fingers, joints 3 + 2 = 5" in top and "0.002" in top
+    r = refs(write_run_report(run))
+    assert {"simulate/render.png", "simulate/run.webp"} <= set(r.images)
+    assert all(_resolves(run / "report.html", x) for x in r.images)

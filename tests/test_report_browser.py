@@ -62,7 +62,13 @@ def test_run_and_sweep_reports_in_chromium(tmp_path, browser, catalogue_outputs)
     for f in ("hand.urdf", "hand.xml", "scene.mcap", "scene.xml"):
         assert f"/{f}\"" in html
     assert ">fail</td>" not in html and "Validity checks" in html
+    # the summary first: the simulated runs' verdicts, and MuJoCo's pictures of the run
+    summary = html.split('id="summary"')[1].split('id="config"')[0]
+    assert "simulate/render.png" in summary and "simulate/run.webp" in summary
+    assert "simulated run, nominal" in summary and "simulated runs, perturbed" in summary
     _clean(browser, page, tmp_path / "run.png")
+    assert browser.evaluate("document.querySelector('#summary ~ .figures img[src$=\"webp\"]')"
+                            ".naturalWidth") == 320
 
     _run(outputs, cache, "-m", "hydra/launcher=dask", "hydra.launcher.n_workers=2",
          "task=" + ",".join(TASKS), "until=floating")

@@ -24,6 +24,28 @@ def arrays(entry: Path) -> dict:
         return {k: z[k] for k in z.files}
 
 
+def assert_rendered(entry: Path, metrics: dict, t_end: float) -> None:
+    """MuJoCo's pictures of the run: a still, and an animation that plays (its frames
+    change from the first to the last, over the run's duration)."""
+    from PIL import Image, ImageChops
+
+    assert metrics["rendered"] is True
+    with Image.open(entry / "render.png") as still:
+        assert still.size == (320, 240) and still.getextrema() != ((0, 0),) * 3
+    with Image.open(entry / "run.webp") as anim:
+        assert anim.n_frames == metrics["animation_frames"] > 10
+        anim.load()
+        first = anim.convert("RGB")
+        total = 0.0
+        for k in range(anim.n_frames):
+            anim.seek(k)
+            anim.load()  # a frame's timing is read with its data
+            total += anim.info["duration"] / 1000.0
+        last = anim.convert("RGB")
+    assert ImageChops.difference(first, last).getbbox() is not None
+    assert total == pytest.approx(t_end, rel=0.1)
+
+
 @pytest.mark.parametrize("task,hand", [
     pytest.param("ball_rotate", "designed", marks=pytest.mark.smoke), ("egg_rotate", "karlsruhe")])
 def test_simulated_run_follows_the_plan_and_says_so_in_its_artifacts(catalogue_outputs, task,
@@ -38,6 +60,7 @@ def test_simulated_run_follows_the_plan_and_says_so_in_its_artifacts(catalogue_o
     metrics = json.loads((entry / "metrics.json").read_text())
     assert metrics["success"] and metrics["controller"] == "track"
     assert metrics["rest_hand_contacts"] == 0
+    assert_rendered(entry, metrics, t_end=float(sim["t"][-1] - sim["t"][0]))
     # the object's error against the plan, recomputed: positions linear in time, the
     # orientation by scipy's slerp between the plan's frames
     from scipy.spatial.transform import Rotation, Slerp

@@ -59,6 +59,8 @@ stages:
 objective: ${hand.stage}.joints_total
 # the bars each stage's checks hold its figures to, shown in the run report
 bars: stages.checks.bars
+# what the run report shows first: the verdicts, the hand, key figures, the rendered run
+summary: stages.summary.run_summary
 # what `python -m pipeline.compare` shows of each hand's run of a task
 comparison: stages.lib.hands.comparison.figures
 # the one hand `python -m pipeline multitask=[...]` designs for several tasks

@@ -50,6 +50,14 @@ def load_bars(config: dict) -> dict[str, list[dict]]:
     return dict(load_target(name, "pipeline.bars")(config) or {})
 
 
+def load_summary(config: dict, run_dir: Any, manifest: dict) -> dict[str, Any]:
+    """What ``pipeline.summary`` says of the run; {} where none is named."""
+    name = (config.get("pipeline") or {}).get("summary")
+    if not name:
+        return {}
+    return dict(load_target(name, "pipeline.summary")(run_dir, manifest) or {})
+
+
 def judge(rows: list[dict], metrics: dict[str, Any]) -> list[Check]:
     """Each row whose figure the stage reported, judged; rows of figures it did not report
     are left out (a stage reports only what applies to its task)."""

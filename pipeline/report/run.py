@@ -9,7 +9,7 @@ from typing import Any
 from omegaconf import OmegaConf
 
 from pipeline.artifacts import read_json
-from pipeline.report.checks import Check, flags, judge, load_bars
+from pipeline.report.checks import Check, flags, judge, load_bars, load_summary
 from pipeline.report.render import write_page
 
 #: stage files the page links to (models, 3-D scenes, records), besides every PNG it shows
@@ -121,9 +121,14 @@ def write_run_report(run_dir: Path, config: dict[str, Any] | None = None,
         bars, bars_error = {}, f"{type(exc).__name__}: {exc}"
     else:
         bars_error = ""
+    try:
+        summary = load_summary(config, run_dir, manifest)
+    except Exception as exc:  # the page still shows every stage
+        summary = {"error": f"{type(exc).__name__}: {exc}"}
     task = config.get("task") or {}
     stages = stage_views(run_dir, config, manifest, bars)
     return write_page(run_dir / "report.html", "run.html.j2", compiled=compiled,
                       title=f"{task.get('name', 'run')} — {run_dir.name}",
                       task=task, run_dir=str(run_dir), manifest=manifest,
-                      config_text=config_text, stages=stages, bars_error=bars_error)
+                      config_text=config_text, stages=stages, bars_error=bars_error,
+                      summary=summary)

@@ -14,7 +14,10 @@ perturbation set (the ``robustness`` group, the robustness stage's draws) are ru
 same controller, set up on the nominal model and not told: their success rate, error
 percentiles, failure causes and the worst draw's cause are reported (``success_rate``,
 ``perturbed_*``), not judged. They run on the process's Dask client when it has one, else
-in the stage's process (stages.lib.physics.evaluate).
+on processes forked from the stage's (stages.lib.physics.evaluate).
+
+The nominal run is rendered by MuJoCo from the scene it ran in: ``render.png`` and the
+animated ``run.webp`` (stages.lib.physics.render), which the run report shows first.
 """
 from __future__ import annotations
 
@@ -27,15 +30,18 @@ from pipeline.errors import StageFailed
 from stages.lib.geometry import so3
 from stages.lib.hands.kinematics import finger_fk
 from stages.lib.hands.morphology import Hand
-from stages.nodes import stage_nodes
+from stages.lib.physics import render, robust
 from stages.lib.physics.controllers import Track
-from stages.lib.physics.impedance import ObjectImpedance
-from stages.lib.physics import robust
 from stages.lib.physics.evaluate import trials
+from stages.lib.physics.impedance import ObjectImpedance
 from stages.lib.physics.perturb import n_links
 from stages.lib.physics.trial import Setup, execute, object_model
-from stages.simulate import plots
 from stages.lib.viz.hand_scene import write_scene
+from stages.nodes import stage_nodes
+from stages.simulate import plots
+
+#: the run's animation: this many frames, evenly over the run, played in real time
+ANIMATION_FRAMES = 40
 
 
 def coordinate_names(hand: Hand) -> list[str]:
@@ -84,7 +90,8 @@ def run(ctx: Any) -> dict[str, Any]:
                 np.ones(tips.shape[:2]), base_p, base_q,
                 0.5 * obj.shape.bounding_radius() / max(fmax, 1e-9),
                 qd=sim["qd"][k], tau=sim["tau"][k])
-    metrics: dict[str, Any] = {"controller": params["controller"], **res,
+    rendered = pictures(ctx, scene, hand, base_p, obj, sim)
+    metrics: dict[str, Any] = {"controller": params["controller"], **res, **rendered,
                                **controller_metrics(ctl, sim),
                                "rest_hand_contacts": rest_contacts,
                                "simulated_seconds": float(sim["t"][-1] - sim["t"][0]),
@@ -99,6 +106,26 @@ def run(ctx: Any) -> dict[str, Any]:
         raise StageFailed(f"simulated run falls short: {res['cause']}", metrics)
     metrics["status"] = "ok"
     return metrics
+
+
+def pictures(ctx: Any, scene: Any, hand: Hand, base_p: np.ndarray, obj: Any,
+             sim: dict[str, np.ndarray]) -> dict[str, Any]:
+    """The run rendered by MuJoCo: ``render.png``, the hand holding the object halfway
+    through, and ``run.webp``, the run in real time; where no renderer can be had, a line
+    in the log and none (the run is judged all the same)."""
+    idx = render.sample(sim["t"], ANIMATION_FRAMES)
+    reach = max(float(np.sum(f.lengths)) + float(f.tip_radius) for f in hand.fingers)
+    lookat, distance = render.view(sim["object_pos"], base_p, obj.shape.bounding_radius(),
+                                   reach)
+    try:
+        images = render.frames(scene, sim["q"][idx], sim["object_pos"][idx],
+                               sim["object_quat"][idx], lookat, distance)
+    except render.RenderUnavailable as exc:
+        ctx.log(f"the run is not rendered: {exc}")
+        return {"rendered": False}
+    render.write_still(ctx.path("render.png"), images[len(images) // 2])
+    render.write_animation(ctx.path("run.webp"), images, float(sim["t"][-1] - sim["t"][0]))
+    return {"rendered": True, "animation_frames": len(images)}
 
 
 def perturbed(ctx: Any, setup: Setup, hand: Hand, n: int) -> dict[str, Any]:
