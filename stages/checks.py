@@ -13,8 +13,11 @@ from stages.lib.floating_model import bars as B
 from stages.lib.hands.bars import KEYFRAME_LIMIT_TOL, KEYFRAME_PENETRATION_TOL
 
 
-def _rows(check: str, *items: tuple[str, str, Any]) -> list[dict[str, Any]]:
-    return [{"check": check, "figure": f, "op": op, "bar": bar} for f, op, bar in items]
+def _rows(check: str, *items: tuple[str, str, Any], info: bool = False
+          ) -> list[dict[str, Any]]:
+    """Rows of one check; ``info``: the figures are information, not bars the stage holds."""
+    return [{"check": check, "figure": f, "op": op, "bar": bar, "info": info}
+            for f, op, bar in items]
 
 
 def bars(config: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
@@ -70,10 +73,12 @@ def bars(config: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
                           ("frames_without_admissible_forces", "==", 0))
     lim = ((config.get("stage") or {}).get("contacts") or {})
     tip = lim.get("tip_radius")
+    # the automatic choice's limits: chosen contacts hold them; hand-written ones are
+    # measured against them, which informs and does not fail the stage
     contacts = _rows("within_limits", ("approach_angle_max_deg", "<=", lim.get("approach_deg")),
                      ("separation_min", ">=", 2.0 * tip if tip is not None else None),
                      ("table_clearance_min", ">=", lim.get("table_clearance")),
-                     ("contacts_allowed", "==", "n_contacts"))
+                     ("contacts_allowed", "==", "n_contacts"), info=True)
     from stages.lib.hands.fabrication_check import FRAME_TOL, MASS_TOL, OVERLAP_TOL
 
     fabricate = _rows("matches_model", ("frame_error_max", "<=", FRAME_TOL),

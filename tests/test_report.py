@@ -316,3 +316,31 @@ def test_the_summary_comes_first_with_the_verdicts_the_hand_and_the_rendered_run
     r = refs(write_run_report(run))
     assert {"simulate/render.png", "simulate/run.webp"} <= set(r.images)
     assert all(_resolves(run / "report.html", x) for x in r.images)
+
+
+def test_a_limit_that_informs_is_shown_as_such_not_as_a_failure(tmp_path):
+    """The contacts stage's within_limits (the automatic choice's limits, measured for
+    hand-written contacts) outside its bars: shown as information, never as a failure."""
+    run = tmp_path / "runs" / "r"
+    run.mkdir(parents=True)
+    (run / "config.yaml").write_text(
+        "task:\n  name: given\nstage:\n  contacts: {approach_deg: 60.0, tip_radius: 0.008,"
+        " table_clearance: 0.002}\npipeline:\n  bars: stages.checks.bars\n"
+        "  stages:\n    contacts: {summary: []}\n")
+    metrics = {"approach_angle_max_deg": 95.0, "separation_min": 0.04, "contacts_allowed": 2,
+               "n_contacts": 3, "within_limits": False, "status": "ok"}
+    (run / "manifest.json").write_text(json.dumps({
+        "run_dir": str(run), "selected": ["contacts"], "complete": True, "ok": True,
+        "stages": {"contacts": {"key": "k", "state": "computed", "status": "ok",
+                                "seconds": 1.0, "path": "", "reason": "",
+                                "metrics": metrics}}}))
+    html = write_run_report(run).read_text()
+    section = html.split('id="stage-contacts"')[1]
+    assert ">fail</td>" not in section and ">outside</td>" in section
+    assert 'class="info">outside' in section and "not a bar it must hold" in section
+    # a bar the stage must hold still fails in red
+    from pipeline.report.checks import judge
+
+    (c,) = judge([{"check": "valid", "figure": "x", "op": "<=", "bar": 1.0}],
+                 {"x": 2.0, "valid": False})
+    assert c.passed is False and c.info is False

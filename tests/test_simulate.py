@@ -458,3 +458,13 @@ def test_the_quick_blow_up_bound_passes_what_the_full_check_would():
     assert "object at" in blow_up(v, lin, spin, False)
     assert blow_up(np.full(7, np.nan), lin, spin, False).startswith("MuJoCo")
     assert blow_up(np.zeros(7), lin, spin, True).startswith("MuJoCo")
+
+
+def test_keyframes_tile_in_rows_in_order():
+    from stages.lib.physics.render import BACKGROUND, tile
+
+    ims = [np.full((2, 3, 3), k, np.uint8) for k in range(8)]
+    out = tile(ims, 3)
+    assert out.shape == (6, 9, 3)
+    assert [int(out[2 * (k // 3), 3 * (k % 3), 0]) for k in range(8)] == list(range(8))
+    assert tuple(out[5, 8]) == BACKGROUND  # the last row's empty place

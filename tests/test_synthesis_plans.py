@@ -87,6 +87,14 @@ def test_designed_hand_is_valid(outputs, task):
             assert np.linalg.norm(tip - a["fingertip_centre_palm"][k, i]) <= 1e-6
     for name in ("hand.xml", "keyframes.png", "scene.mcap", "attempts.json"):
         assert (entry / name).stat().st_size > 100
+    # the keyframes as MuJoCo renders them, rows of six beside the stick figures
+    from PIL import Image
+
+    metrics = json.loads((entry / "metrics.json").read_text())
+    assert metrics["keyframes_rendered"] is True
+    k = len(q)
+    with Image.open(entry / "keyframes_render.png") as im:
+        assert im.size == (240 * min(6, k), 200 * -(-k // 6))
 
 
 def test_a_synthesis_weight_sweep_reuses_the_floating_entry(outputs):

@@ -27,6 +27,9 @@ class Check:
     passed: bool | None
     #: the stage's own boolean for ``check`` (None: the stage has no such metric)
     verdict: bool | None
+    #: information rather than a bar the stage must hold (a row marked ``info``): outside it
+    #: is shown as such, not as a failure
+    info: bool = False
 
 
 def _number(x: Any) -> float | None:
@@ -74,7 +77,8 @@ def judge(rows: list[dict], metrics: dict[str, Any]) -> list[Check]:
         verdict = metrics.get(row["check"])
         out.append(Check(str(row["check"]), fig, str(row.get("op", "<=")), metrics[fig],
                          bar_value if bar_value is not None else bar, passed,
-                         verdict if isinstance(verdict, bool) else None))
+                         verdict if isinstance(verdict, bool) else None,
+                         bool(row.get("info", False))))
     return out
 
 

@@ -44,6 +44,24 @@ def _mapper():
     return run
 
 
+def keyframes_rendered(ctx: Any, hand: Any, base_p: np.ndarray, base_q: np.ndarray,
+                       obj_cfg: Any, task: Any, q: np.ndarray, object_pos: np.ndarray,
+                       object_quat: np.ndarray) -> bool:
+    """``keyframes_render.png``: the keyframes as MuJoCo renders the hand and the object,
+    beside the stick figures of ``keyframes.png``; where no renderer can be had, a line in
+    the log and none."""
+    from stages.lib.physics import render
+
+    try:
+        strip = render.keyframe_strip(hand, base_p, base_q, ObjectModel.from_config(obj_cfg),
+                                      task.get("table"), q, object_pos, object_quat)
+    except render.RenderUnavailable as exc:
+        ctx.log(f"the keyframes are not rendered: {exc}")
+        return False
+    render.write_still(ctx.path("keyframes_render.png"), strip)
+    return True
+
+
 def run(ctx: Any) -> dict[str, Any]:
     task, obj_cfg, params, budget = stage_nodes(ctx, "synthesis")
     entry = ctx.inputs["floating"]
@@ -92,12 +110,15 @@ def run(ctx: Any) -> dict[str, Any]:
     ctx.meta.update(base_pos=base_p.tolist(), base_quat=base_q.tolist(),
                     hand_files={k: v.name for k, v in files.items()})
     keyframe_figure(ctx.path("keyframes.png"), hand, q, P, shape, str(task["name"]))
+    rendered = keyframes_rendered(ctx, hand, base_p, base_q, obj_cfg, task, q,
+                                  plan["object_pos"][frames], plan["object_quat"][frames])
     write_scene(ctx.path("scene.mcap"), hand, q, P, shape, base_p, base_q)
     act = P.c > 0.5
     # the joints' speed from keyframe to keyframe against the drives' limit
     speed = np.abs(np.diff(q, axis=0)) / np.diff(P.times)[:, None] / hand.v_max[None, :]
     metrics: dict[str, Any] = {
-        "keyframes": int(len(frames)), "fingers": len(hand.fingers),
+        "keyframes": int(len(frames)), "keyframes_rendered": rendered,
+        "fingers": len(hand.fingers),
         "joints_total": int(hand.nq), "rounds": int(best.round + 1),
         "attempts": len(attempts), "cost": float(best.cost),
         "tracking_max": float(max(best.tracking)), "penetration_max": pen,

@@ -93,3 +93,40 @@ def sample(t: np.ndarray, count: int) -> np.ndarray:
     included."""
     want = np.linspace(float(t[0]), float(t[-1]), max(2, int(count)))
     return np.unique(np.clip(np.searchsorted(t, want), 0, len(t) - 1))
+
+
+def keyframe_strip(hand: Any, base_p: np.ndarray, base_q: np.ndarray, obj: Any,
+                   table: Any, q: np.ndarray, object_pos: np.ndarray,
+                   object_quat: np.ndarray, size: tuple[int, int] = (240, 200),
+                   columns: int = 6) -> np.ndarray:
+    """The hand at its keyframes (q (K, nq), the object's poses (K, ...)) rendered as the
+    simulation would show them, in one image: rows of ``columns`` keyframes, in order."""
+    import mujoco
+
+    from stages.lib.physics.scene import Scene, SceneSettings, build_scene
+
+    # the scene's dynamics settings do not show in a picture: a neutral set
+    settings = SceneSettings(timestep=1e-3, impratio=1.0, noslip_iterations=0,
+                             solref=(0.005, 1.0), solimp=(0.95, 0.99, 0.001, 0.5, 2.0),
+                             armature=0.0, damping=0.0)
+    spec = build_scene(hand, base_p, base_q, obj.shape, obj.mass, obj.inertia, 1.0,
+                       np.zeros(3), table, object_pos[0], object_quat[0], settings,
+                       name="keyframes")
+    scene = Scene.compile(spec, hand)
+    mujoco.mj_forward(scene.model, scene.data)
+    reach = max(float(np.sum(f.lengths)) + float(f.tip_radius) for f in hand.fingers)
+    lookat, distance = view(object_pos, base_p, obj.shape.bounding_radius(), reach)
+    images = frames(scene, q, object_pos, object_quat, lookat, distance, size)
+    return tile(images, columns)
+
+
+def tile(images: Sequence[np.ndarray], columns: int) -> np.ndarray:
+    """Images of one size in rows of ``columns`` (the last row filled with the background)."""
+    h, w, _ = images[0].shape
+    rows = -(-len(images) // columns)
+    out = np.empty((rows * h, min(columns, len(images)) * w, 3), np.uint8)
+    out[...] = BACKGROUND
+    for k, im in enumerate(images):
+        r, c = divmod(k, columns)
+        out[r * h:(r + 1) * h, c * w:(c + 1) * w] = im
+    return out
