@@ -124,6 +124,16 @@ class Browser:
             elif m == "Network.loadingFailed":
                 yield "network: " + p.get("errorText", "")
 
+    def element_shot(self, selector: str) -> bytes:
+        """A PNG of the page's first element matching ``selector``, as shown now."""
+        x, y, w, h = self.evaluate(
+            "(() => { const r = document.querySelector(" + json.dumps(selector) + ")"
+            ".getBoundingClientRect(); return [r.x + window.scrollX, r.y + window.scrollY, "
+            "r.width, r.height]; })()")
+        data = self.call("Page.captureScreenshot", format="png", captureBeyondViewport=True,
+                         clip={"x": x, "y": y, "width": w, "height": h, "scale": 1})
+        return base64.b64decode(data["data"])
+
     def screenshot(self, out: Path) -> Path:
         data = self.call("Page.captureScreenshot", format="png", captureBeyondViewport=True)
         out.write_bytes(base64.b64decode(data["data"]))

@@ -67,8 +67,14 @@ def test_run_and_sweep_reports_in_chromium(tmp_path, browser, catalogue_outputs)
     assert "simulate/render.png" in summary and "simulate/run.webp" in summary
     assert "simulated run, nominal" in summary and "simulated runs, perturbed" in summary
     _clean(browser, page, tmp_path / "run.png")
-    assert browser.evaluate("document.querySelector('#summary ~ .figures img[src$=\"webp\"]')"
-                            ".naturalWidth") == 320
+    video = '#summary ~ .figures img[src$="webp"]'
+    assert browser.evaluate(f"document.querySelector('{video}').naturalWidth") == 320
+    # it plays: the animation shows another frame a moment later
+    import time
+
+    first = browser.element_shot(video)
+    time.sleep(1.0)
+    assert browser.element_shot(video) != first
 
     _run(outputs, cache, "-m", "hydra/launcher=dask", "hydra.launcher.n_workers=2",
          "task=" + ",".join(TASKS), "until=floating")
