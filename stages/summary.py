@@ -21,12 +21,24 @@ def _metrics(manifest: dict, stage: str) -> dict[str, Any]:
     return dict(rec.get("metrics") or {}) if rec.get("state") in ("computed", "cached") else {}
 
 
-def _hand(run_dir: Path) -> dict[str, Any] | None:
+def _hand(run_dir: Path) -> tuple[dict[str, Any], float | None] | None:
+    """The hand's morphology and its mass (kg: the URDF's links, palm included)."""
     for stage in ("whole_hand", "synthesis", "reference_hand", "shared_hand"):
         path = run_dir / stage / "morphology.json"
         if path.is_file():
-            return json.loads(path.read_text())
+            return json.loads(path.read_text()), _urdf_mass(run_dir / stage / "hand.urdf")
     return None
+
+
+def _urdf_mass(path: Path) -> float | None:
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError):
+        return None
+    masses = [float(m.get("value", "nan")) for m in root.iter("mass")]
+    return float(sum(masses)) if masses else None
 
 
 def run_summary(run_dir: Path, manifest: dict) -> dict[str, Any]:
@@ -41,8 +53,9 @@ def run_summary(run_dir: Path, manifest: dict) -> dict[str, Any]:
         n = sim.get("perturbed_samples") or sim.get("samples")
         rate = f"{100.0 * float(sim['success_rate']):.0f} %"
         rows.append(["simulated runs, perturbed", rate + (f" of {n} draws" if n else "")])
-    hand = _hand(run_dir)
-    if hand is not None:
+    found = _hand(run_dir)
+    if found is not None:
+        hand, mass = found
         fingers = hand.get("fingers") or []
         joints = [len(f.get("axes") or []) for f in fingers]
         rows.append(["hand", f"{hand.get('name', '')}: {len(fingers)} fingers, joints "
@@ -50,6 +63,8 @@ def run_summary(run_dir: Path, manifest: dict) -> dict[str, Any]:
         lengths = [sum(f.get("lengths") or []) for f in fingers]
         if lengths:
             rows.append(["longest finger (m)", max(lengths)])
+        if mass is not None:
+            rows.append(["hand's mass, its links and palm (kg)", mass])
     for stage, metric, label in KEY_FIGURES:
         m = _metrics(manifest, stage)
         if metric in m:

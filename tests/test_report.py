@@ -297,6 +297,9 @@ def test_the_summary_comes_first_with_the_verdicts_the_hand_and_the_rendered_run
     (hand / "morphology.json").write_text(json.dumps({"name": "designed", "fingers": [
         {"axes": [[0, 0, 1]] * 3, "lengths": [0.04, 0.04, 0.03]},
         {"axes": [[0, 0, 1]] * 2, "lengths": [0.05, 0.05]}]}))
+    (hand / "hand.urdf").write_text("<robot name='h'><link name='palm'><inertial>"
+                                    "<mass value='0.03'/></inertial></link><link name='l1'>"
+                                    "<inertial><mass value='0.0125'/></inertial></link></robot>")
     (run / "config.yaml").write_text(
         "task:\n  name: summarised\npipeline:\n  summary: stages.summary.run_summary\n"
         "  stages:\n    simulate: {summary: []}\n")
@@ -313,6 +316,7 @@ def test_the_summary_comes_first_with_the_verdicts_the_hand_and_the_rendered_run
     assert "simulate/render.png" in top and "simulate/run.webp" in top
     assert "75 % of 8 draws" in top and ">success<" in top
     assert "2 fingers, joints 3 + 2 = 5" in top and "0.002" in top
+    assert "mass, its links and palm (kg)</th><td class=\"num\">0.0425<" in top
     r = refs(write_run_report(run))
     assert {"simulate/render.png", "simulate/run.webp"} <= set(r.images)
     assert all(_resolves(run / "report.html", x) for x in r.images)
