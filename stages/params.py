@@ -375,6 +375,8 @@ class SimulateBudget:
     #: perturbed runs beside the nominal one: the first this many draws of the held-out
     #: perturbation set (the ``robustness`` group; 0: the nominal run only)
     perturbed: int = spec(ge=0)
+    #: frames of the rendered run (run.webp), evenly over the run
+    animation_frames: int = spec(40, ge=2)
 
 
 @dataclass

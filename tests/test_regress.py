@@ -39,6 +39,9 @@ def test_compare_flags_out_of_tolerance_missing_and_flipped_metrics():
 
 
 @pytest.mark.slow
+# the whole catalogue, cold, on two workers: about 13 minutes here, over the suite's
+# default limit for one test
+@pytest.mark.timeout(1800)
 def test_catalogue_regression_passes(catalogue_outputs):
     res = subprocess.run([sys.executable, "-m", "pipeline.regress",
                           f"paths.outputs={catalogue_outputs}"], cwd=REPO,

@@ -35,6 +35,8 @@ simulate:
   # held-out set); their success rate is reported, not judged
   perturbed: 8
   record_every: 10
+  # frames of the rendered run (MuJoCo's software renderer takes about 0.1 s a frame here)
+  animation_frames: 12
 refine:
   samples: 2
   popsize: 4

@@ -36,6 +36,8 @@ simulate:
   # perturbed runs beside the nominal one (the first draws of the robustness group's
   # held-out set); their success rate is reported, not judged
   perturbed: 16
+  # frames of the rendered run (run.webp)
+  animation_frames: 40
   record_every: 5
 refine:
   # the training draws each candidate runs on (apart from the robustness set it is judged on),

@@ -38,10 +38,9 @@ from stages.lib.physics.perturb import n_links
 from stages.lib.physics.trial import Setup, execute, object_model
 from stages.lib.viz.hand_scene import write_scene
 from stages.nodes import stage_nodes
+from stages.params import SimulateBudget
 from stages.simulate import plots
 
-#: the run's animation: this many frames, evenly over the run, played in real time
-ANIMATION_FRAMES = 40
 
 
 def coordinate_names(hand: Hand) -> list[str]:
@@ -90,7 +89,9 @@ def run(ctx: Any) -> dict[str, Any]:
                 np.ones(tips.shape[:2]), base_p, base_q,
                 0.5 * obj.shape.bounding_radius() / max(fmax, 1e-9),
                 qd=sim["qd"][k], tau=sim["tau"][k])
-    rendered = pictures(ctx, scene, hand, base_p, obj, sim)
+    # a profile of one's own may leave it out: the schema's default then
+    frames = budget.get("animation_frames", SimulateBudget.animation_frames)
+    rendered = pictures(ctx, scene, hand, base_p, obj, sim, int(frames))
     metrics: dict[str, Any] = {"controller": params["controller"], **res, **rendered,
                                **controller_metrics(ctl, sim),
                                "rest_hand_contacts": rest_contacts,
@@ -109,11 +110,11 @@ def run(ctx: Any) -> dict[str, Any]:
 
 
 def pictures(ctx: Any, scene: Any, hand: Hand, base_p: np.ndarray, obj: Any,
-             sim: dict[str, np.ndarray]) -> dict[str, Any]:
+             sim: dict[str, np.ndarray], count: int) -> dict[str, Any]:
     """The run rendered by MuJoCo: ``render.png``, the hand holding the object halfway
-    through, and ``run.webp``, the run in real time; where no renderer can be had, a line
-    in the log and none (the run is judged all the same)."""
-    idx = render.sample(sim["t"], ANIMATION_FRAMES)
+    through, and ``run.webp``, ``count`` frames of the run in real time; where no renderer
+    can be had, a line in the log and none (the run is judged all the same)."""
+    idx = render.sample(sim["t"], count)
     reach = max(float(np.sum(f.lengths)) + float(f.tip_radius) for f in hand.fingers)
     lookat, distance = render.view(sim["object_pos"], base_p, obj.shape.bounding_radius(),
                                    reach)
