@@ -1,7 +1,7 @@
 """Grip to spare in the exact force solve (stages.lib.floating_model.postprocess.FrameForces with a
 margin): the forces of a frame inside a stated fraction of their friction cones, pressing
 with a least normal force, their joint torques within the drives' share; and the torque map
-the whole-hand stage gives it (stages.whole_hand.solve.torque_map) against the plan's own
+the whole-hand stage gives it (stages.lib.whole_hand_model.solve.torque_map) against the plan's own
 joint torques."""
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import pytest
 
 from stages.lib.floating_model.postprocess import FrameForces
 from stages.lib.geometry import so3
-from stages.whole_hand.problem import WholeHandState
-from stages.whole_hand.solve import hand_checks, torque_map
+from stages.lib.whole_hand_model.problem import WholeHandState
+from stages.lib.whole_hand_model.solve import hand_checks, torque_map
 from tests.test_whole_hand_terms import random_problem
 
 MU, R, MASS = 0.8, 0.03, 0.1

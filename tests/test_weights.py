@@ -20,7 +20,7 @@ STAGE_CONF = REPO / "conf" / "stage" / "default.yaml"
 def _registries() -> dict[str, tuple[str, ...]]:
     from stages.floating.solve import TERM_NAMES as floating
     from stages.lib.mechanism.solve import TERM_NAMES as synthesis
-    from stages.whole_hand.solve import TERM_NAMES as whole_hand
+    from stages.lib.whole_hand_model.solve import TERM_NAMES as whole_hand
 
     return {"floating": floating, "synthesis": synthesis, "whole_hand": whole_hand}
 
@@ -60,7 +60,7 @@ def _floating_cost(weights):
 
 
 def _whole_hand_cost(weights):
-    from stages.whole_hand.solve import make_cost
+    from stages.lib.whole_hand_model.solve import make_cost
     from tests.test_whole_hand_terms import random_problem
 
     model, _ = random_problem(0)

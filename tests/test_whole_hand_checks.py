@@ -1,7 +1,7 @@
 """The whole-hand stage refuses plans a hand could not execute: a joint that jumps, a link
 that passes through the object between two frames, a contact behind the fingertip's
 equator. Each plan is built so that it fails that one check and would pass the frames-only
-checks of before; the stage's own checks (stages.whole_hand.checks) must name it."""
+checks of before; the stage's own checks (stages.lib.whole_hand_model.checks) must name it."""
 from __future__ import annotations
 
 import numpy as np
@@ -10,9 +10,10 @@ from stages.lib.floating_model.problem import FloatingModel
 from stages.lib.geometry import so3
 from stages.lib.geometry.shapes import Sphere
 from stages.lib.hands.morphology import Finger, Hand
-from stages.whole_hand.checks import contact_modes, joint_rates, subframe_penetration, verdict
-from stages.whole_hand.problem import WholeHandModel, WholeHandState
-from stages.whole_hand.solve import fixed_bodies
+from stages.lib.whole_hand_model.checks import (contact_modes, joint_rates,
+                                                subframe_penetration, verdict)
+from stages.lib.whole_hand_model.problem import WholeHandModel, WholeHandState
+from stages.lib.whole_hand_model.solve import fixed_bodies
 
 DT = 0.1
 

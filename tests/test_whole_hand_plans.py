@@ -143,7 +143,7 @@ def grip_from_arrays(a: dict, meta: dict, metrics: dict, margin: float, normal_m
     pressing with at least normal_min, and joint torques within the grip's share of the
     drives (TORQUE_SHARE); the frames that do not are at most the ones the plan reports
     short (and its sliding steps, whose friction is kinetic). Returns those frames."""
-    from stages.whole_hand.stage import TORQUE_SHARE
+    from stages.lib.whole_hand_model.plan import TORQUE_SHARE
 
     hand = ~a["contact_is_environment"].astype(bool)
     f = a["contact_force_world"][:, hand]

@@ -1,8 +1,8 @@
-"""The whole-hand start (stages.whole_hand.solve.frontal_start): a contact span starts from
-the designed keyframe pose where its contact is on the tip's front, or close behind the
-equator for a finger without redundancy (another pose is another IK branch), and for a
-redundant one too in the second start (``keep_branch``); otherwise from the reaching pose
-whose contact is nearest the tip's axis."""
+"""The whole-hand start (stages.lib.whole_hand_model.solve.frontal_start): a contact span
+starts from the designed keyframe pose where its contact is on the tip's front, or close
+behind the equator for a finger without redundancy (another pose is another IK branch), and
+for a redundant one too in the second start (``keep_branch``); otherwise from the reaching
+pose whose contact is nearest the tip's axis."""
 from __future__ import annotations
 
 import numpy as np
@@ -10,7 +10,7 @@ import numpy as np
 from stages.lib.geometry import so3
 from stages.lib.hands.kinematics import finger_fk
 from stages.lib.hands.morphology import Finger
-from stages.whole_hand.solve import (FRONT_ANGLE_KEEP_DEG, FRONT_ANGLE_START_DEG,
+from stages.lib.whole_hand_model.solve import (FRONT_ANGLE_KEEP_DEG, FRONT_ANGLE_START_DEG,
                                      frontal_start)
 
 

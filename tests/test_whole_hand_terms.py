@@ -8,9 +8,9 @@ from stages.lib.geometry import so3
 from stages.lib.geometry.shapes import Box, Sphere
 from stages.lib.hands.morphology import Finger, Hand, random_hand
 from stages.lib.optimisation.cost import check_jacobian
-from stages.whole_hand.collision_term import Collision, FixedBody
-from stages.whole_hand.problem import WholeHandModel, WholeHandState
-from stages.whole_hand.terms import HAND_TERMS, floating_terms
+from stages.lib.whole_hand_model.collision_term import Collision, FixedBody
+from stages.lib.whole_hand_model.problem import WholeHandModel, WholeHandState
+from stages.lib.whole_hand_model.terms import HAND_TERMS, floating_terms
 from tests.test_floating_terms import random_model
 
 
@@ -129,7 +129,7 @@ def test_whole_hand_bounds_are_the_joint_ranges():
     """The joints' stops are hard bounds of the whole-hand problem: every frame's q lies in
     [q_min, q_max] after a solve that starts outside them, the fingertip points are free, and
     the contact invariants are held."""
-    from stages.whole_hand.solve import bounds, solve
+    from stages.lib.whole_hand_model.solve import bounds, solve
 
     model, x = random_problem(3)
     hand = model.hand
@@ -160,7 +160,7 @@ def test_collision_residuals_are_coal_penetrations(shape):
     table, and each body not starting on the palm with the palm."""
     from stages.lib.geometry.penalty import sqrt_g
     from stages.lib.hands import collision as col
-    from stages.whole_hand.solve import fixed_bodies
+    from stages.lib.whole_hand_model.solve import fixed_bodies
 
     model, x = random_problem(21, shape=shape)
     model.eps = 0.01

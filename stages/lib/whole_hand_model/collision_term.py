@@ -31,7 +31,7 @@ from stages.lib.geometry.penalty import sqrt_g
 from stages.lib.hands import collision as col
 from stages.lib.optimisation.cost import Residual, TripletBuilder
 from stages.lib.hands.kinematics import finger_fk
-from stages.whole_hand.problem import WholeHandState, coupling_matrix
+from stages.lib.whole_hand_model.problem import WholeHandState, coupling_matrix
 
 
 @dataclass

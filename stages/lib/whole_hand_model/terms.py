@@ -45,7 +45,7 @@ from stages.lib.geometry.penalty import front_residuals, limit_residuals, rate_r
 from stages.lib.hands.controllability import null_residual
 from stages.lib.hands.kinematics import point_jacobian, tip_jacobian_derivatives
 from stages.lib.optimisation.cost import Residual, TripletBuilder
-from stages.whole_hand.problem import (ContactKinematics, WholeHandState, coupling_matrix)
+from stages.lib.whole_hand_model.problem import (ContactKinematics, WholeHandState, coupling_matrix)
 
 
 class OnFloating:

@@ -18,9 +18,9 @@ from stages.lib.hands.kinematics import finger_fk
 from stages.lib.hands.morphology import Finger
 from stages.lib.optimisation.cost import CostSum, check_weights
 from stages.lib.optimisation.solver import SolveResult, levenberg_marquardt
-from stages.whole_hand.collision_term import Collision, FixedBody
-from stages.whole_hand.problem import WholeHandModel, WholeHandState
-from stages.whole_hand.terms import HAND_TERMS, floating_terms
+from stages.lib.whole_hand_model.collision_term import Collision, FixedBody
+from stages.lib.whole_hand_model.problem import WholeHandModel, WholeHandState
+from stages.lib.whole_hand_model.terms import HAND_TERMS, floating_terms
 
 #: the least x-component (of the tip radius, before normalising) of a starting contact point
 #: on the fingertip

@@ -19,8 +19,8 @@ from stages.lib.geometry import so3
 from stages.lib.hands import collision as col
 from stages.lib.hands import rolling
 from stages.lib.hands.kinematics import finger_fk
-from stages.whole_hand.collision_term import Samples
-from stages.whole_hand.problem import WholeHandState
+from stages.lib.whole_hand_model.collision_term import Samples
+from stages.lib.whole_hand_model.problem import WholeHandState
 
 
 def joint_rates(s: WholeHandState) -> dict[str, Any]:
