@@ -1,13 +1,17 @@
-"""Robustness before and after the CMA-ES refinement (``pipeline=robust``), and the wall time
-of one refinement generation on 1 and on 2 Dask workers.
+"""Robustness before and after the CMA-ES refinement (``pipeline=robust``), of the
+controller's settings alone and of the mechanism with them, and the wall time of one
+refinement generation on 1 and on 2 Dask workers.
 
     .venv/bin/python benchmarks/robustness.py [tasks=a,b,c] [profile=ci] [timing=false]
                                               [overrides ...]
 
 For every task: the success rate over the held-out perturbation draws (the ``robustness``
-set, which the refinement never optimises on) with the nominal controller settings and with
-the refined ones, the gain in percentage points, the cost on the training draws, and the
-stage's wall time. Unless ``profile=full`` is given, the plans come from the ci profile and
+set, which the refinement never optimises on) with the nominal settings and the designed
+hand; after refining the controller's settings only (``stage.refine.hand=null``); after
+refining the mechanism too (each candidate hand with the plan re-fitted to it); the
+difference of the two in percentage points, whether the refined hand is the design or a
+changed one, how many candidate hands' re-fitted plans missed a bar, and each run's wall
+time. Unless ``profile=full`` is given, the plans come from the ci profile and
 the refinement runs with the full profile's budget (12 training draws, 6 candidates, 3
 generations). Then one generation of the first task (its candidates times its training
 draws, the same batch of Dask tasks the stage submits) is timed on a local cluster of 1 and
@@ -85,25 +89,36 @@ def main(argv: list[str]) -> None:
         extra.append(f"paths.outputs={tempfile.mkdtemp(prefix='bench-robustness-')}")
     budget = [] if profile == "full" else FULL_BUDGET
     print(f"profile={profile}, pipeline=robust {' '.join(budget + extra)}")
-    print(f"{'task':<22} {'held-out':>8} {'before':>7} {'after':>7} {'gain pp':>8} "
-          f"{'train cost':>11} {'nominal':>8} {'runs':>5} {'seconds':>8}")
+    print("held-out success over the same draws: before (nominal settings, designed hand), "
+          "after refining the controller's settings only (stage.refine.hand=null), and after "
+          "refining the mechanism with them")
+    print(f"{'task':<22} {'held-out':>8} {'before':>7} {'ctrl':>6} {'mech':>6} "
+          f"{'mech-ctrl pp':>12} {'hand':>8} {'invalid':>7} {'s ctrl':>7} {'s mech':>7}")
     runs = []
     for task in tasks:
-        t0 = time.perf_counter()
-        run = api.run([f"task={task}", f"profile={profile}", "pipeline=robust", *budget,
-                       *extra])
-        r = run.stages.get("refine")
-        if r is None or not r.ok:
-            why = r.reason if r is not None else "not reached"
-            failed = [s.name for s in run.stages.values() if not s.ok]
-            print(f"{task:<22} refine did not run: {why or ', '.join(failed)}")
+        row = {}
+        for name, more in (("ctrl", ["stage.refine.hand=null"]), ("mech", [])):
+            t0 = time.perf_counter()
+            run = api.run([f"task={task}", f"profile={profile}", "pipeline=robust", *budget,
+                           *extra, *more])
+            r = run.stages.get("refine")
+            if r is None or not r.ok:
+                why = r.reason if r is not None else "not reached"
+                failed = [s.name for s in run.stages.values() if not s.ok]
+                row = {"why": why or ", ".join(failed)}
+                break
+            row[name] = (r.metrics, time.perf_counter() - t0)
+            if name == "ctrl":
+                runs.append(run)
+        if "why" in row:
+            print(f"{task:<22} refine did not run: {row['why']}")
             continue
-        m = r.metrics
-        print(f"{task:<22} {int(m['after_samples']):>8} {100 * m['success_before']:>6.0f}% "
-              f"{100 * m['success_after']:>6.0f}% {m['success_gain_pp']:>+8.0f} "
-              f"{m['cost_best']:>11.3f} {m['cost_nominal']:>8.3f} {int(m['runs']):>5} "
-              f"{time.perf_counter() - t0:>8.0f}", flush=True)
-        runs.append(run)
+        (mc, sc), (mm, sm) = row["ctrl"], row["mech"]
+        print(f"{task:<22} {int(mc['after_samples']):>8} {100 * mc['success_before']:>6.0f}% "
+              f"{100 * mc['success_after']:>5.0f}% {100 * mm['success_after']:>5.0f}% "
+              f"{100 * (mm['success_after'] - mc['success_after']):>+12.0f} "
+              f"{'changed' if mm.get('hand_changed') else 'design':>8} "
+              f"{int(mm.get('refits_invalid', 0)):>7} {sc:>7.0f} {sm:>7.0f}", flush=True)
     if timing and runs:
         print(f"\none generation of {tasks[0]}'s refinement:")
         print(f"{'workers':>7} {'runs':>5} {'seconds':>8} {'speed-up':>9}")

@@ -18,9 +18,9 @@ WEIGHT = {"ge": 0.0}
 
 #: the term names each stage's cost takes a weight for, in the order the cost adds them. The
 #: costs check their weights against their registries of term classes (``TERM_NAMES`` in
-#: stages.floating.solve, stages.lib.mechanism.solve and stages.whole_hand.solve), which need the
-#: numerical libraries; these plain names let a misspelt weight be refused before anything
-#: runs, and the tests hold the two equal.
+#: stages.floating.solve, stages.lib.mechanism.solve and stages.lib.whole_hand_model.solve),
+#: which need the numerical libraries; these plain names let a misspelt weight be refused
+#: before anything runs, and the tests hold the two equal.
 WEIGHT_NAMES: Dict[str, Tuple[str, ...]] = {
     "floating": CONTACT_TERMS,
     "synthesis": ("eeTarget", "fingerContactDistSurface", "fingerLengthRegularization",
@@ -273,8 +273,22 @@ class RefineParameter:
 
 
 @dataclass
+class RefineHand:
+    #: each link length, finger base coordinate (palm frame) and fingertip radius within
+    #: +- this of the design (m), each joint axis within this angle (deg); 0 keeps it
+    link_length: float = spec(0.0, ge=0.0, le=0.01)
+    base_position: float = spec(0.0, ge=0.0, le=0.01)
+    axis_deg: float = spec(0.0, ge=0.0, le=15.0)
+    tip_radius: float = spec(0.0, ge=0.0, le=0.005)
+    #: the whole-hand solve's iterations for a changed hand's plan, warm from the design's
+    iterations: int = spec(60, ge=1)
+
+
+@dataclass
 class RefineParams:
     parameters: List[RefineParameter] = spec([], min_items=1)
+    #: the mechanism searched too (null: the controller's settings only)
+    hand: Optional[RefineHand] = None
     sigma0: float = spec(gt=0.0, le=1.0)
     error_weight: float = spec(ge=0.0)
     #: seeds CMA-ES (the perturbation draws have the robustness node's seed)

@@ -376,18 +376,23 @@ def whole_hand_executability(entry: Any, a: dict[str, np.ndarray], meta: dict[st
     return out
 
 
-def assert_executable(entry: Path, a: dict, meta: dict, cfg: Any) -> dict[str, Any]:
-    """DESIGN 11 for the whole-hand entry of a run with config ``cfg``, from the artifact and
-    hand.urdf alone, every figure within its bar; returns the figures."""
-    shape = make_shape(dict(cfg.object))
-    table = float(cfg.task.table.height) if cfg.task.get("table") is not None else None
-    e = whole_hand_executability(entry, a, meta, shape, table)
+def assert_executability_bars(e: dict[str, Any]) -> None:
+    """whole_hand_executability's figures ``e`` within DESIGN 11's bars."""
     assert e["joint_step_max_deg"] <= JOINT_STEP_MAX_DEG, e
     assert e["joint_speed_ratio_max"] <= 1.0 and e["joint_accel_ratio_max"] <= 1.0, e
     assert e["subframe_penetration_max"] <= PENETRATION_TOL, e
     assert e["tip_angle_excess_deg"] <= 0.0, e
     assert e["tip_contact_distance_max"] <= TIP_TOL, e
     assert e["finger_slides_kinetic"] == e["finger_slides"], e
+
+
+def assert_executable(entry: Path, a: dict, meta: dict, cfg: Any) -> dict[str, Any]:
+    """DESIGN 11 for the whole-hand entry of a run with config ``cfg``, from the artifact and
+    hand.urdf alone, every figure within its bar; returns the figures."""
+    shape = make_shape(dict(cfg.object))
+    table = float(cfg.task.table.height) if cfg.task.get("table") is not None else None
+    e = whole_hand_executability(entry, a, meta, shape, table)
+    assert_executability_bars(e)
     # the stage reports the same sliding and rolling as the independent check
     metrics = json.loads((entry / "metrics.json").read_text())
     assert np.allclose(metrics["sliding_per_contact"], e["sliding_per_contact"], atol=1e-6)

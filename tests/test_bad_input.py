@@ -164,6 +164,12 @@ CASES = [
       "stage.refine.parameters=[{path: track.damping_ratio, low: 0.0, high: 1.0, log: true}]"],
      "stage.refine.parameters[0].low: must be > 0 on a log scale"),
     (["profile.refine.popsize=1"], "profile.refine.popsize: must be >= 2"),
+    (["pipeline=robust", "stage.refine.hand.link_length=0.05"],
+     "stage.refine.hand.link_length: must be <= 0.01"),
+    (["pipeline=robust", "stage.refine.hand.axis_deg=-1"],
+     "stage.refine.hand.axis_deg: must be >= 0.0"),
+    (["pipeline=robust", "+stage.refine.hand.joints=1"],
+     "stage.refine.hand.joints: unknown key; allowed:"),
     (["pipeline=robust", "stage.simulate.controller=object_impedance"],
      "stage.refine.parameters: settings the controller stage.simulate.controller="
      "object_impedance uses (every one given is under track.)"),

@@ -68,22 +68,37 @@ def test_a_refinement_is_seeded_cached_and_judged_on_held_out_draws(robust_run):
     run, args, log = robust_run
     # inside a sweep, in the job's own process
     assert "2 perturbed runs in this process, one after the other" in log, log[-2000:]
-    assert "on 2 draws, in this process, one after the other" in log, log[-2000:]
+    assert ("on 2 draws (the hand too, each plan re-fitted), in this process, one after "
+            "the other") in log, log[-2000:]
     rb, ref = run.stages["robustness"], run.stages["refine"]
     assert rb.ok and ref.ok, (rb.reason, ref.reason)
     m = ref.metrics
-    # ci budget: 2 training draws, 2 candidates, 1 generation, plus the nominal settings
-    assert m["evaluations"] == 3 and m["runs"] == 3 * 2 + 2
+    # ci budget: 2 training draws, 2 candidates, 1 generation, plus the nominal settings;
+    # a candidate hand whose re-fitted plan misses a bar runs no draw
+    assert m["evaluations"] == 3
+    # the training winner and the nominal settings on 2 validation draws, if it won
+    validated = m["validation_cost_best"] == m["validation_cost_best"]
+    assert m["runs"] == (3 - m["refits_invalid"]) * 2 + (2 * 2 if validated else 0) + 2
+    assert m["improved"] == (validated and m["validation_cost_best"]
+                             < m["validation_cost_nominal"])
     assert m["success_before"] == rb.metrics["success_rate"]
     assert m["cost_best"] <= m["cost_nominal"]
     h = ref.arrays()
-    assert h["x"].shape == (2, 6) and h["cost"].shape == (2,)
+    import json
+
+    hand_dims = len(json.loads((ref.path / "meta.json").read_text())["hand_parameters"])
+    assert hand_dims == 3 * (3 + 3 + 6 + 1)  # three 3-joint fingers, every quantity
+    assert h["x"].shape == (2, 6 + hand_dims) and h["cost"].shape == (2,)
+    assert h["hand_offsets"].shape == (2, hand_dims)
+    assert int(h["refit_invalid"].sum()) == m["refits_invalid"]
     assert np.all((h["x"] >= 0) & (h["x"] <= 1))
     assert len(h["after_success"]) == 2
-    for name in ("hand.urdf", "hand.xml", "history.png", "before_after.png", "refined.yaml"):
+    for name in ("hand.urdf", "hand.xml", "morphology.json", "plan.npz", "history.png",
+                 "before_after.png", "refined.yaml"):
         assert (ref.path / name).is_file(), name
-    assert (ref.path / "hand.urdf").read_bytes() == (
-        run.stages["whole_hand"].path / "hand.urdf").read_bytes()
+    if not m["hand_changed"]:
+        assert (ref.path / "hand.urdf").read_bytes() == (
+            run.stages["whole_hand"].path / "hand.urdf").read_bytes()
     assert (rb.path / "robustness.png").is_file() and (rb.path / "runs.json").is_file()
     assert rb.metrics["samples"] == 2
     # the same seed again, outside a sweep (a local cluster of its own): the same result,
@@ -96,10 +111,24 @@ def test_a_refinement_is_seeded_cached_and_judged_on_held_out_draws(robust_run):
     assert api.run(args).stages["refine"].state == "cached"
 
 
+def _refined_setup(run) -> tuple[Setup, dict, dict]:
+    """The refined hand and its plan as an outsider finds them: the refine entry's
+    morphology.json and plan.npz."""
+    import json
+
+    from pipeline.artifacts import load_arrays
+
+    setup, params, rb = _setup(run)
+    ref = run.stages["refine"].path
+    hand = json.loads((ref / "morphology.json").read_text())
+    return (Setup(setup.task, setup.obj, params, load_arrays(ref / "plan.npz"), hand,
+                  setup.base_pos, setup.base_quat, setup.contact_mu), params, rb)
+
+
 def test_the_refined_settings_rerun_outside_the_stage_give_its_held_out_verdict(robust_run):
     run = robust_run[0]
     ref = run.stages["refine"]
-    setup, params, rb = _setup(run)
+    setup, params, rb = _refined_setup(run)
     refined = yaml.safe_load((ref.path / "refined.yaml").read_text())
     flat = {k: v for k, v in ref.metrics.items() if k.startswith("refined.")}
     assert len(flat) == 6
@@ -194,3 +223,57 @@ def test_a_small_batch_runs_on_forked_processes_with_the_in_process_results(robu
     for a, b in zip(forked, here):
         _same(a, b)
     _same(forked[0], forked[2])
+
+
+def test_a_changed_hand_gets_the_plan_re_fitted_and_an_outsider_finds_it_executable(
+        robust_run, tmp_path):
+    """Every link of the designed hand 0.6 mm longer: the plan re-fitted to it (warm from the
+    designed plan) is valid, differs from the designed plan, and holds DESIGN 11's bars when
+    checked from the exported URDF and the plan's arrays alone (pinocchio FK, coal)."""
+    import json
+
+    from stages.lib.hands import export
+    from stages.lib.hands.variation import Bounds, HandSpace
+    from stages.lib.physics.candidates import refit_setup
+    from tests.physics import (TIP_TOL, assert_executability_bars, make_shape,
+                               whole_hand_executability)
+
+    run = robust_run[0]
+    setup, params, _ = _setup(run)
+    cfg = OmegaConf.load(run.path / "config.yaml")
+    node = lambda n: OmegaConf.to_container(n, resolve=True)  # noqa: E731
+    hand = Hand.from_dict(setup.hand)
+    space = HandSpace(hand, Bounds(link_length=0.003))
+    x = np.full(space.dim, 0.6)  # +0.6 mm on every link
+    changed = space.hand_at(x)
+    goals = run.stages["motion"].arrays()
+    refitted, why = refit_setup(setup, goals, node(cfg.stage.floating),
+                                node(cfg.stage.whole_hand), changed.to_dict(), 60)
+    assert refitted is not None, why
+    assert refitted.hand == changed.to_dict()
+    assert not np.allclose(refitted.plan["q"], setup.plan["q"])
+    export.write(changed, tmp_path)
+    (tmp_path / "morphology.json").write_text(json.dumps(
+        {**changed.to_dict(), "base_pos": setup.base_pos.tolist(),
+         "base_quat": setup.base_quat.tolist()}))
+    meta = {"base_pos": setup.base_pos.tolist(), "base_quat": setup.base_quat.tolist(),
+            "contact_mu": setup.contact_mu}
+    e = whole_hand_executability(tmp_path, refitted.plan, meta, make_shape(node(cfg.object)),
+                                 None)
+    assert_executability_bars(e)
+    # and the designed plan on the changed hand is not: its fingertips miss the contacts
+    e0 = whole_hand_executability(tmp_path, setup.plan, meta, make_shape(node(cfg.object)),
+                                  None)
+    assert e0["tip_contact_distance_max"] > TIP_TOL, e0
+
+
+def test_a_task_with_automatic_contacts_is_refined_with_the_contacts_the_stage_chose(
+        catalogue_outputs, tmp_path):
+    """A re-fit builds the plan's model from the task's contacts: with ``contacts: auto`` they
+    are the contacts stage's, not the word auto."""
+    run = api.run(["task=cone_lift_turn", "profile=ci", "pipeline=robust",
+                   "robustness.samples=2", "profile.refine.popsize=2",
+                   f"paths.outputs={tmp_path}", f"cache.dir={catalogue_outputs / 'cache'}"])
+    ref = run.stages["refine"]
+    assert ref.ok, ref.reason
+    assert ref.metrics["evaluations"] == 3

@@ -13,6 +13,8 @@ stages:
     summary: [success_rate, position_error_p90, orientation_error_p90_deg, failures]
   refine:
     _target_: stages.refine.run
-    needs: [whole_hand, robustness]
-    reads: [task, object, stage.simulate, stage.refine, robustness, profile.refine]
-    summary: [success_before, success_after, cost_nominal, cost_best, evaluations]
+    needs: [motion, contacts, whole_hand, robustness]
+    reads: [task, object, hand, stage.simulate, stage.refine, robustness, profile.refine,
+            stage.floating, stage.whole_hand]
+    summary: [success_before, success_after, cost_nominal, cost_best, evaluations,
+              hand_changed]

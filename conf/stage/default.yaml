@@ -289,6 +289,17 @@ refine:
     - {path: track.squeeze.normal_min, low: 0.1, high: 2.0, log: true}
     - {path: track.object_feedback.omega, low: 20.0, high: 160.0, log: true}
     - {path: track.object_feedback.force_max, low: 1.0, high: 8.0, log: true}
+  # the mechanism too (000's "use the synthesised mechanism as seed"): each link length,
+  # finger base coordinate and fingertip radius within +- the bound (m), each joint axis
+  # within axis_deg (deg) of the design; every candidate hand gets the designed plan
+  # re-fitted to it (the whole-hand solve, warm from the plan, at most `iterations`), and a
+  # candidate whose re-fitted plan misses a bar fails. null: the controller's settings only
+  hand:
+    link_length: 0.003
+    base_position: 0.003
+    axis_deg: 3.0
+    tip_radius: 0.001
+    iterations: 60
   # CMA-ES's initial step, as a fraction of every parameter's range
   sigma0: 0.25
   # a candidate's cost over its draws: the failure rate plus error_weight times the mean of

@@ -1,5 +1,5 @@
 """Many simulated runs at once on Dask: a batch of (controller settings, perturbation) pairs,
-each one ``run_trial`` task.
+each one ``run_trial`` task, or any batch of jobs (``map``: a refinement's re-fitted plans).
 
 Where they run: in a process with a Dask client already (a script under
 ``distributed.Client``) on that client; inside a Dask worker (a sweep's job, the
@@ -19,13 +19,14 @@ only costs time: the scheduler runs its tasks again elsewhere
 from __future__ import annotations
 
 from contextlib import contextmanager
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
 from stages.lib.physics.perturb import Perturbation
 from stages.lib.physics.trial import Setup, run_trial
 
 
-def _trial(setup: Setup, params: Mapping[str, Any], p: Perturbation) -> dict[str, Any]:
+def trial_with(setup: Setup, params: Mapping[str, Any], p: Perturbation) -> dict[str, Any]:
+    """One run of setup under the controller settings params and perturbation p."""
     return run_trial(setup.with_params(params), p)
 
 
@@ -38,10 +39,13 @@ class Batch:
 
     def __call__(self, params: Sequence[Mapping[str, Any]], ps: Sequence[Perturbation]
                  ) -> list[dict]:
+        return self.map(trial_with, [(self.setup, dict(s), p) for s, p in zip(params, ps)])
+
+    def map(self, fn: Callable[..., Any], jobs: Sequence[tuple]) -> list[Any]:
+        """fn(*job) for every job, in their order (fn importable, jobs picklable)."""
         # the setup travels with every task (tens of kB), not as scattered data that a lost
         # worker could take with it
-        futures = [self.client.submit(_trial, self.setup, dict(s), p, pure=False)
-                   for s, p in zip(params, ps)]
+        futures = [self.client.submit(fn, *job, pure=False) for job in jobs]
         return self.client.gather(futures)
 
 
@@ -55,7 +59,10 @@ class InProcess:
 
     def __call__(self, params: Sequence[Mapping[str, Any]], ps: Sequence[Perturbation]
                  ) -> list[dict]:
-        return [_trial(self.setup, s, p) for s, p in zip(params, ps)]
+        return self.map(trial_with, [(self.setup, s, p) for s, p in zip(params, ps)])
+
+    def map(self, fn: Callable[..., Any], jobs: Sequence[tuple]) -> list[Any]:
+        return [fn(*job) for job in jobs]
 
 
 class Forked:
@@ -68,13 +75,15 @@ class Forked:
 
     def __call__(self, params: Sequence[Mapping[str, Any]], ps: Sequence[Perturbation]
                  ) -> list[dict]:
+        return self.map(trial_with, [(self.setup, dict(s), p) for s, p in zip(params, ps)])
+
+    def map(self, fn: Callable[..., Any], jobs: Sequence[tuple]) -> list[Any]:
         import multiprocessing
 
-        jobs = [(self.setup, dict(s), p) for s, p in zip(params, ps)]
         if len(jobs) < 2:
-            return [_trial(*job) for job in jobs]
+            return [fn(*job) for job in jobs]
         with multiprocessing.get_context("fork").Pool(min(self.workers, len(jobs))) as pool:
-            return pool.starmap(_trial, jobs, chunksize=1)
+            return pool.starmap(fn, jobs, chunksize=1)
 
 
 def can_fork() -> bool:

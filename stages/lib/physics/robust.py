@@ -15,8 +15,10 @@ import numpy as np
 from stages.lib.physics.loop import MAX_POS_TOL, MAX_ROT_TOL_DEG
 from stages.lib.physics.perturb import AXES, Perturbation, draw
 
-#: the two streams of a robustness seed
-HELD_OUT, TRAINING = 0, 1
+#: the streams of a robustness seed: the held-out set the results are judged on, the
+#: refinement's training draws, and its validation draws (its winner checked on draws it
+#: was not chosen on)
+HELD_OUT, TRAINING, VALIDATION = 0, 1, 2
 #: a failed run's cause, by the first words of its line (stages.lib.physics.loop.cause)
 CAUSES = ("blow-up", "dropped", "torque saturation", "finger collision", "slip", "other")
 #: a run's error over the success bar counts at most this much towards the cost
@@ -25,12 +27,12 @@ ERROR_CAP = 2.0
 
 def perturbation_set(cfg: Mapping[str, Any], n_links: int, stream: int = HELD_OUT,
                      n: int | None = None) -> list[Perturbation]:
-    """The held-out set (``cfg['samples']`` independent draws) or ``n`` training draws (a
-    Latin hypercube: a few draws that cover every range, so that the refinement is not
-    tuned to a corner of the set)."""
+    """The held-out set (``cfg['samples']`` independent draws) or ``n`` training or
+    validation draws (a Latin hypercube: a few draws that cover every range, so that the
+    refinement is not tuned to a corner of the set)."""
     count = int(cfg["samples"]) if n is None else int(n)
     return draw(cfg, count, _seed(int(cfg["seed"]), stream), n_links,
-                latin=stream == TRAINING)
+                latin=stream != HELD_OUT)
 
 
 def first_draws(cfg: Mapping[str, Any], n_links: int, n: int) -> list[Perturbation]:
