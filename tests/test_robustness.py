@@ -277,3 +277,55 @@ def test_a_task_with_automatic_contacts_is_refined_with_the_contacts_the_stage_c
     ref = run.stages["refine"]
     assert ref.ok, ref.reason
     assert ref.metrics["evaluations"] == 3
+
+
+def test_the_refined_hand_is_the_one_exported_for_the_workshop(robust_run):
+    """``pipeline=refine_fabricate``: the fabricate stage builds the refine stage's hand
+    (its URDF the export is checked against), sized by runs of its own plan with the refined
+    settings; the refinement itself comes from the cache."""
+    run, args, _ = robust_run
+    args = [a if not a.startswith("pipeline=") else "pipeline=refine_fabricate" for a in args]
+    fab_run = api.run(args)
+    assert fab_run.stages["refine"].state == "cached"
+    fab = fab_run.stages["fabricate"]
+    assert fab.ok, fab.reason
+    cfg = OmegaConf.load(run.path / "config.yaml")
+    assert fab.metrics["refined"] is True
+    assert fab.metrics["matches_model"] is True
+    assert fab.metrics["simulated_runs"] == 1 + int(cfg.profile.simulate.perturbed)
+
+
+def test_a_design_reads_the_refined_hand_plan_and_settings(robust_run, tmp_path):
+    """The fabricate stage's view of its input: with a refine entry, the hand's files, the
+    plan and the controller's settings are the refinement's; the mounting is the plan's."""
+    import json
+    import shutil
+
+    from pipeline.artifacts import save_arrays
+    from stages.fabricate.stage import Design
+    from stages.lib.hands.variation import Bounds, HandSpace
+
+    run = robust_run[0]
+    where = run.stages["whole_hand"].path
+    wh = Entry("whole_hand", where.name, where)
+    ref = tmp_path / "refine"
+    shutil.copytree(run.stages["refine"].path, ref)
+    hand = Hand.from_dict(json.loads(wh.file("morphology.json").read_text()))
+    space = HandSpace(hand, Bounds(link_length=0.003))
+    changed = space.hand_at(np.full(space.dim, 0.7))
+    (ref / "morphology.json").write_text(json.dumps(changed.to_dict()))
+    q = wh.arrays()["q"] + 0.01
+    save_arrays(ref / "plan.npz", {**wh.arrays(), "q": q})
+    (ref / "refined.yaml").write_text("# a comment\ntrack:\n  kp: 12.5\n")
+
+    d = Design(wh, Entry("refine", "k", ref))
+    assert d.refined
+    assert json.loads(d.file("morphology.json").read_text()) == changed.to_dict()
+    assert np.array_equal(d.arrays()["q"], q)
+    assert d.meta == wh.meta
+    node = OmegaConf.create({"track": {"kp": 3.0, "kd": 0.2}, "controller": "track"})
+    s = OmegaConf.to_container(d.settings(node))
+    assert s == {"track": {"kp": 12.5, "kd": 0.2}, "controller": "track"}
+    plain = Design(wh)
+    assert not plain.refined and plain.file("hand.urdf") == wh.file("hand.urdf")
+    assert OmegaConf.to_container(plain.settings(node)) == OmegaConf.to_container(node)

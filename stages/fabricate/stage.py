@@ -1,8 +1,10 @@
 """Stage ``fabricate``: what a workshop builds the hand from.
 
-In: the whole-hand plan, and the simulation's runs of it (the nominal run and the perturbed
-ones) for the drives' peaks: the simulate stage's entry where it has one, else the same
-runs made here.
+In: the hand and the plan it executes: the refine stage's where the DAG has one
+(``pipeline=refine_fabricate``: the hand refined in simulation, its re-fitted plan and
+refined settings), else the whole-hand stage's; and the simulation's runs of the plan (the
+nominal run and the perturbed ones) for the drives' peaks: the simulate stage's entry where it
+ran this hand and has one, else the same runs made here.
 
 Out: ``parts/<link>.stl`` (one solid per link and the palm, millimetres, each in its URDF
 link's frame: print them), ``assembly/<link>.stl`` and ``hand_assembly.stl`` (the parts
@@ -23,6 +25,7 @@ from typing import Any
 import numpy as np
 from omegaconf import OmegaConf
 
+from pipeline.artifacts import load_arrays
 from pipeline.errors import StageFailed
 from stages.lib.geometry.stl import write_stl
 from stages.lib.hands import bom
@@ -34,7 +37,7 @@ from stages.lib.hands.morphology import Hand
 def run(ctx: Any) -> dict[str, Any]:
     t0 = time.perf_counter()
     params = OmegaConf.to_container(ctx.cfg.stage.fabricate, resolve=True)
-    plan_entry = ctx.inputs["whole_hand"]
+    plan_entry = design(ctx)
     hand = Hand.from_dict(json.loads(plan_entry.file("morphology.json").read_text()))
     plan = plan_entry.arrays()
     q_plan = np.asarray(plan["q"], float)
@@ -113,6 +116,7 @@ def run(ctx: Any) -> dict[str, Any]:
                "drives": len(drive_rows), "drives_covered": covered,
                "simulated_runs": len(runs),
                "simulated_successes": int(sum(bool(r["success"]) for r in runs)),
+               "refined": plan_entry.refined,
                "seconds": time.perf_counter() - t0}
     if not check.ok:
         raise StageFailed("the export does not match the hand model: "
@@ -126,7 +130,7 @@ def simulated_runs(ctx: Any, plan_entry: Any, hand: Hand) -> list[dict[str, Any]
     verdict and its drives' peaks: the simulate stage's, where it has an entry; else made
     here as it makes them, so that a hand whose simulation falls short is still exported,
     its drives sized by what the runs asked of them."""
-    if "simulate" in ctx.inputs:
+    if "simulate" in ctx.inputs and not plan_entry.refined:
         return recorded_runs(ctx.inputs["simulate"])
     from stages.lib.physics import robust
     from stages.lib.physics.evaluate import trials
@@ -135,12 +139,48 @@ def simulated_runs(ctx: Any, plan_entry: Any, hand: Hand) -> list[dict[str, Any]
 
     c = ctx.cfg
     task, obj, params, rb = (OmegaConf.to_container(n, resolve=True)
-                             for n in (c.task, c.object, c.stage.simulate, c.robustness))
+                             for n in (c.task, c.object, plan_entry.settings(c.stage.simulate),
+                                       c.robustness))
     setup = Setup.from_entry(task, obj, params, plan_entry)
     ps = [None] + robust.first_draws(rb, n_links(hand), int(c.profile.simulate.perturbed))
     with trials(setup, ctx.dask, small=True) as evaluate:
         ctx.log(f"{len(ps)} simulated runs for the drives' peaks {evaluate.where}")
         return evaluate([params] * len(ps), ps)
+
+
+class Design:
+    """The hand to build and the plan it executes, read like a whole-hand entry
+    (``file``, ``arrays``, ``meta``), with the controller's settings that run it."""
+
+    def __init__(self, plan_entry: Any, refine_entry: Any = None) -> None:
+        self.whole_hand = plan_entry
+        self.refine = refine_entry
+        self.refined = refine_entry is not None
+
+    def file(self, name: str) -> Any:
+        return (self.refine or self.whole_hand).file(name)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        if self.refine is None:
+            return self.whole_hand.arrays()
+        return load_arrays(self.refine.file("plan.npz"))
+
+    @property
+    def meta(self) -> dict[str, Any]:
+        # the hand's mounting and the contacts' friction: the refinement changes neither
+        return self.whole_hand.meta
+
+    def settings(self, node: Any) -> Any:
+        """``stage.simulate`` with the refined settings put in (refined.yaml)."""
+        if self.refine is None:
+            return node
+        return OmegaConf.merge(node, OmegaConf.load(self.refine.file("refined.yaml")))
+
+
+def design(ctx: Any) -> Design:
+    """The refine stage's hand and plan where the DAG has that stage, else the whole-hand
+    stage's."""
+    return Design(ctx.inputs["whole_hand"], ctx.inputs.get("refine"))
 
 
 def recorded_runs(entry: Any) -> list[dict[str, Any]]:
