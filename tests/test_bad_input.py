@@ -106,6 +106,8 @@ CASES = [
                                                                "must be > 0"),
     (["hand=human", "hand.tau_max=-1"], "hand.tau_max: must be > 0"),
     (["hand=human", "hand.v_max=0"], "hand.v_max: must be > 0"),
+    (["hand=human", "hand.side=middle"], "hand.side: allowed: right, left"),
+    (["hand=dlr2", "+hand.side=left"], "hand.side: not used by"),
     (["hand=karlsruhe", "hand.fingers.1.a_max=[200,-1,200]"], "hand.fingers[1].a_max[1]"),
     (["hand=dlr2", "hand.fingers.0.link_radius=0"], "hand.fingers[0].link_radius: must be > 0"),
     (["hand=dlr2", "hand.density=-3"], "hand.density: must be > 0"),

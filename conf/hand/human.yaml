@@ -17,6 +17,9 @@ stage: reference_hand
 builder: dh
 hand_length: 0.190
 hand_breadth: 0.090
+# the table is the right hand's; left is its mirror image through the palm's yz plane (the
+# digits' bases and axes reflected, flexion positive on both)
+side: right
 density: 1100.0
 # digits 14 mm wide: the bases are 14.4 mm apart at HB = 90 mm (ring to small), so wider
 # digits would overlap side by side at rest

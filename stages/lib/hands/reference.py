@@ -7,6 +7,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from stages.lib.geometry import so3
+from stages.lib.hands.mirror import mirror_hand
 from stages.lib.hands.morphology import A_MAX, V_MAX, Finger, Hand
 
 
@@ -47,10 +48,15 @@ def human_hand(cfg: Mapping[str, Any]) -> Hand:
             float(cfg.get("link_radius", 0.008)), float(cfg.get("tip_radius", 0.008)),
             float(cfg.get("v_max", V_MAX)), float(cfg.get("a_max", A_MAX)),
             str(cfg.get("tip_surface") or "hemisphere")))
-    return Hand(name=str(cfg.get("name", "human")), fingers=fingers,
+    hand = Hand(name=str(cfg.get("name", "human")), fingers=fingers,
                 density=float(cfg.get("density", 1100.0)),
                 palm_radius=float(cfg.get("palm_radius", 0.5 * HB)),
                 notes=str(cfg.get("notes", "")))
+    if cfg.get("side", "right") == "left":
+        # the digits spread across the breadth, along the palm's x axis: the left hand is
+        # the right's reflection through the palm's yz plane
+        return mirror_hand(hand, (1.0, 0.0, 0.0), f"{hand.name}_left")
+    return hand
 
 
 def load(cfg: Mapping[str, Any]) -> Hand:

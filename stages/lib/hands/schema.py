@@ -78,6 +78,8 @@ class HandConfig:
     builder: Optional[str] = spec(None, choices=("dh",))
     hand_length: Optional[float] = spec(None, gt=0.0)
     hand_breadth: Optional[float] = spec(None, gt=0.0)
+    #: which hand the D-H table describes: the right, or its mirror image, the left
+    side: Optional[str] = spec(None, choices=("right", "left"))
     #: every finger's, unless a finger gives its own
     link_radius: Optional[float] = spec(None, gt=0.0)
     tip_radius: Optional[float] = spec(None, gt=0.0)
@@ -98,6 +100,6 @@ KEYS = {
     "designed": COMMON,
     "shared": COMMON + ("design",),
     "fingers": COMMON + ("density", "palm_radius", "fingers") + FINGER_DEFAULTS,
-    "dh": COMMON + ("builder", "hand_length", "hand_breadth", "density", "palm_radius", "dh",
-                    "digits") + FINGER_DEFAULTS,
+    "dh": COMMON + ("builder", "hand_length", "hand_breadth", "side", "density",
+                    "palm_radius", "dh", "digits") + FINGER_DEFAULTS,
 }
