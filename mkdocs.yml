@@ -14,6 +14,7 @@ nav:
       - The hand: hand.md
       - Simulation: simulation.md
       - Fabrication: fabrication.md
+      - Grasps of the human hand: grasps.md
   - Using it:
       - Configuration: configuration.md
       - Several tasks, several hands: several.md

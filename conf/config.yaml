@@ -6,10 +6,12 @@
 #   profile/  budgets: full (default) or ci (small, for the regression)
 #   pipeline/ the DAG: stages, their callables, inputs and the config nodes they read
 #   robustness/ perturbation sets (pipeline=robust)
+#   grasp/    the grasp taxonomy (pipeline=grasp)
 defaults:
   - config_schema
   - object: sphere
   - hand: designed
+  - grasp: null
   - stage: default
   - profile: full
   - pipeline: default

@@ -12,7 +12,7 @@ from pipeline.errors import ConfigError, OutputError
 from pipeline.paths import CONF_DIR
 
 #: config groups whose options are files under conf/<group>/
-GROUPS = ("task", "object", "hand", "stage", "profile", "pipeline", "robustness")
+GROUPS = ("task", "object", "hand", "stage", "profile", "pipeline", "robustness", "grasp")
 
 
 def group_options(group: str) -> list[str]:

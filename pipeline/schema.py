@@ -248,6 +248,8 @@ class Config:
     profile: Dict[str, Any] = field(default_factory=dict)
     #: the perturbation set (checked by stages.params.check_params)
     robustness: Dict[str, Any] = field(default_factory=dict)
+    #: a grasp of the taxonomy (pipeline=grasp; checked by stages.params.check_grasp)
+    grasp: Dict[str, Any] = field(default_factory=dict)
     dask: DaskConfig = field(default_factory=DaskConfig)
     pipeline: PipelineConfig = field(default_factory=PipelineConfig)
     paths: PathsConfig = field(default_factory=PathsConfig)

@@ -9,7 +9,7 @@ from typing import Any, Dict, List, Optional, Tuple
 
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline.schema import spec
+from pipeline.schema import ObjectConfig, PoseConfig, spec
 from pipeline.validate import check_node, unknown_key
 from stages.lib.floating_model.names import TERMS as CONTACT_TERMS
 
@@ -333,6 +333,94 @@ class FabricateParams:
 
 
 @dataclass
+class GraspParams:
+    #: friction coefficient of every contact
+    mu: float = spec(gt=0.0)
+    #: a taking-part finger's closing rates (rad per step, per coordinate) unless the grasp
+    #: gives its own; a finger that takes no part stands at ``aside_deg``
+    closing: List[float] = spec([], numbers=True)
+    aside_deg: List[float] = spec([], numbers=True)
+    #: the closing step (deg, the fastest coordinate's) and the most steps
+    step_deg: float = spec(gt=0.0, le=10.0)
+    max_steps: int = spec(ge=1)
+    #: a body this close (m) touches; a step that goes further in (m) is cut back; the bar
+    #: on the closed grasp's deepest link (m)
+    touch: float = spec(gt=0.0)
+    tolerance: float = spec(gt=0.0)
+    penetration_max: float = spec(gt=0.0)
+    #: the disturbance force (N) added to the weight along each palm-frame direction
+    disturbance: float = spec(ge=0.0)
+    #: the finger pads' Young's modulus (Pa) and Poisson ratio (Hertz contact)
+    pad_modulus: float = spec(gt=0.0)
+    pad_poisson: float = spec(ge=0.0, le=0.5)
+    #: the length (m) torques are divided by in the wrench space (null: the object's
+    #: bounding radius)
+    torque_length: Optional[float] = spec(None, gt=0.0)
+
+
+@dataclass
+class GraspTaxonomy:
+    #: Cutkosky's tree: power or precision, prehensile or not, and the object's form
+    kind: str = spec(choices=("power", "precision"))
+    prehensile: bool = spec()
+    form: str = spec(choices=("prismatic", "circular", "flat"))
+    #: the grasp's number in Cutkosky's taxonomy (1-16)
+    number: int = spec(ge=1, le=16)
+
+
+@dataclass
+class GraspConfig:
+    name: str = spec(pattern=r"[A-Za-z0-9_]{1,64}")
+    taxonomy: GraspTaxonomy = spec()
+    object: ObjectConfig = spec()
+    #: the object's pose in the right hand's palm frame (the left hand takes its mirror)
+    pose: PoseConfig = spec()
+    #: the fingers that take part
+    fingers: List[str] = spec([], min_items=1)
+    #: a finger's starting posture (deg per coordinate) and closing rates, where the
+    #: defaults (stage.grasp) do not do
+    start: Dict[str, List[float]] = spec({})
+    closing: Dict[str, List[float]] = spec({})
+    #: the direction of gravity in the palm frame
+    gravity: List[float] = spec([0.0, 0.0, -1.0], length=3)
+    notes: str = ""
+
+
+def check_grasp(cfg: DictConfig) -> None:
+    """``grasp`` against its schema, and its fingers against the hand's."""
+    from pipeline.errors import ConfigError
+
+    grasp = OmegaConf.to_container(cfg.grasp, resolve=True) if "grasp" in cfg else {}
+    if not grasp:
+        raise ConfigError("grasp", "pipeline=grasp needs a grasp: grasp=<name> (conf/grasp/)")
+    check_node(GraspConfig, grasp, "grasp")
+    if cfg.hand.get("kind") != "reference":
+        raise ConfigError("hand", "a grasp is made by a reference hand (hand=human, "
+                          "karlsruhe, dlr2)", cfg.hand.get("name"))
+    from stages.lib.hands.reference import load
+
+    hand = load(OmegaConf.to_container(cfg.hand, resolve=True))
+    names = [f.name for f in hand.fingers]
+    dofs = {f.name: f.dof for f in hand.fingers}
+    for i, name in enumerate(grasp["fingers"]):
+        if name not in names:
+            raise unknown_key(f"grasp.fingers[{i}]", name, names)
+    params = OmegaConf.to_container(cfg.stage.grasp, resolve=True)
+    for key in ("closing", "aside_deg"):
+        wrong = sorted({f.dof for f in hand.fingers} - {len(params[key])})
+        if wrong:
+            raise ConfigError(f"stage.grasp.{key}", f"must be a list of {wrong[0]} numbers "
+                              f"(the {hand.name} hand's fingers' coordinates)", params[key])
+    for part in ("start", "closing"):
+        for name, values in (grasp.get(part) or {}).items():
+            if name not in names:
+                raise unknown_key(f"grasp.{part}.{name}", name, names)
+            if len(values) != dofs[name]:
+                raise ConfigError(f"grasp.{part}.{name}",
+                                  f"must be a list of {dofs[name]} numbers", values)
+
+
+@dataclass
 class StageParams:
     motion: Optional[MotionParams] = None
     floating: Optional[FloatingParams] = None
@@ -343,6 +431,7 @@ class StageParams:
     simulate: Optional[SimulateParams] = None
     refine: Optional[RefineParams] = None
     fabricate: Optional[FabricateParams] = None
+    grasp: Optional[GraspParams] = None
 
 
 @dataclass

@@ -107,6 +107,14 @@ CASES = [
     (["hand=human", "hand.tau_max=-1"], "hand.tau_max: must be > 0"),
     (["hand=human", "hand.v_max=0"], "hand.v_max: must be > 0"),
     (["hand=human", "hand.side=middle"], "hand.side: allowed: right, left"),
+    (["pipeline=grasp", "grasp=nope"], "grasp: allowed: "),
+    (["pipeline=grasp", "grasp.fingers=[thumb,pinky]"], "grasp.fingers[1]: unknown key; "
+                                                        "allowed: index"),
+    (["pipeline=grasp", "hand=designed"], "hand: a grasp is made by a reference hand"),
+    (["pipeline=grasp", "hand=karlsruhe"], "grasp.fingers[0]: unknown key; allowed: finger1"),
+    (["pipeline=grasp", "stage.grasp.mu=-1"], "stage.grasp.mu: must be > 0"),
+    (["pipeline=grasp", "grasp.taxonomy.kind=grip"], "grasp.taxonomy.kind: allowed: power, "
+                                                     "precision"),
     (["hand=dlr2", "+hand.side=left"], "hand.side: not used by"),
     (["hand=karlsruhe", "hand.fingers.1.a_max=[200,-1,200]"], "hand.fingers[1].a_max[1]"),
     (["hand=dlr2", "hand.fingers.0.link_radius=0"], "hand.fingers[0].link_radius: must be > 0"),

@@ -35,7 +35,11 @@ dh:
   q_max_deg: [60.0, 35.0, 60.0, 55.0, 80.0]
 digits:
   # segments (metacarpal, proximal, middle, distal) / HL; base (x / HB, y / HL)
-  thumb: {segments: [0.251, 0.196, 0.0, 0.158], base: [-0.40, 0.05]}
+  # the thumb's base is turned so that it opposes the fingers (its flexion carries its tip
+  # across the palm, towards +x and the palmar side, -z) and points along (-0.36, 0.86,
+  # -0.35) at rest: the index finger's table alone would make it a sixth parallel finger
+  thumb: {segments: [0.251, 0.196, 0.0, 0.158], base: [-0.40, 0.05],
+          base_rpy_deg: [-30.0, -45.0, 45.0]}
   index: {segments: [0.374, 0.265, 0.143, 0.097], base: [-0.22, 0.0]}
   middle: {segments: [0.373, 0.277, 0.170, 0.108], base: [-0.05, 0.0]}
   ring: {segments: [0.3378, 0.3041, 0.165, 0.107], base: [0.12, 0.0]}

@@ -328,3 +328,22 @@ fabricate:
     - {name: Dynamixel XL330-M288-T (5 V), torque: 0.52, speed: 10.8, mass: 0.018}
     - {name: Dynamixel XL430-W250-T (12 V), torque: 1.4, speed: 6.0, mass: 0.0572}
     - {name: Dynamixel XM430-W350-T (12 V), torque: 4.1, speed: 4.8, mass: 0.082}
+grasp:
+  # the grasps' contacts: skin on the object (a human finger pad on most materials, 0.5-1)
+  mu: 0.5
+  # the human digits' table turns (abduction, CMC flexion, abduction, PIP, DIP): a finger
+  # closes its flexions, its proximal one a third as fast; one that takes no part stands
+  # extended, out of the way
+  closing: [0.0, 0.3, 0.0, 1.0, 1.0]
+  aside_deg: [0.0, -25.0, 0.0, -10.0, -15.0]
+  step_deg: 1.0
+  max_steps: 600
+  touch: 0.0002
+  tolerance: 0.0001
+  # 0.5 mm: the bar on a wrapped link's depth in the object
+  penetration_max: 0.0005
+  disturbance: 1.0
+  # a fingertip pad: about 0.1-1 MPa in indentation (soft tissue), nearly incompressible
+  pad_modulus: 300000.0
+  pad_poisson: 0.45
+  torque_length: null

@@ -42,9 +42,10 @@ def human_hand(cfg: Mapping[str, Any]) -> Hand:
         rows = np.stack([np.radians(cfg["dh"]["theta_offset_deg"]), np.zeros(5), a,
                          np.radians(cfg["dh"]["alpha_deg"])], axis=1)
         base = np.array([d["base"][0] * HB, d["base"][1] * HL, 0.0])
+        turn = so3.from_rpy(np.radians(np.asarray(d.get("base_rpy_deg") or [0.0] * 3, float)))
         fingers.append(dh_finger(
             name, rows, np.radians(cfg["dh"]["q_min_deg"]), np.radians(cfg["dh"]["q_max_deg"]),
-            base, so3.identity(), float(cfg.get("tau_max", 2.0)),
+            base, turn, float(cfg.get("tau_max", 2.0)),
             float(cfg.get("link_radius", 0.008)), float(cfg.get("tip_radius", 0.008)),
             float(cfg.get("v_max", V_MAX)), float(cfg.get("a_max", A_MAX)),
             str(cfg.get("tip_surface") or "hemisphere")))

@@ -59,6 +59,8 @@ class DigitConfig:
     segments: List[float] = spec(min_items=3, items={"ge": 0.0})
     #: base (x / hand breadth, y / hand length)
     base: List[float] = spec(length=2)
+    #: the digit's base frame in the palm frame (roll, pitch, yaw), before its D-H table
+    base_rpy_deg: Optional[List[float]] = spec(None, length=3)
 
 
 @dataclass
