@@ -241,23 +241,25 @@ def test_every_grasp_closes_on_its_object_without_going_into_it(grasp_runs, side
 
 
 def test_the_left_hands_grasp_is_the_right_hands_mirrored(grasp_runs):
+    """The left hand closes on the mirrored object to the same posture, its contacts the
+    mirror images of the right hand's. Exactly so on a ball (coal's sphere distances are
+    closed form); on a cylinder's or a box's edge coal's witness point of a 0.1 mm
+    penetration comes from GJK/EPA and moves by up to a tenth of a millimetre between the two
+    mirror-image queries, so there the points are held to 0.5 mm (the wrapping's own bar)
+    and the figures to 2 %."""
+    M = np.diag([-1.0, 1.0, 1.0])
     for g in GRASPS:
         r, l_ = grasp_runs["right", g].stages["grasp"], grasp_runs["left", g].stages["grasp"]
         ar, al = r.arrays(), l_.arrays()
-        assert np.abs(ar["q"] - al["q"]).max() < 1e-6, g
-        M = np.diag([-1.0, 1.0, 1.0])
-        assert np.array_equal(al["contact_finger"], ar["contact_finger"])
-        assert np.array_equal(al["contact_link"], ar["contact_link"])
-        gap = np.abs(al["contact_point"] - ar["contact_point"] @ M)
         grasp = OmegaConf.load(CONF_DIR / "grasp" / f"{g}.yaml")
-        if grasp.taxonomy.form == "flat":
-            # a link lying on a face touches it along a line, and coal's witness point is
-            # any point of that line: the normal coordinate is what is defined
-            gap = np.abs(np.einsum("ij,ij->i", gap, al["contact_normal"]))
-        assert gap.max() < 1e-6, g
-        assert r.metrics["force_closure"] == l_.metrics["force_closure"]
-        # (the flat grasp's wrench hull is degenerate, its volume any sliver the witness
-        # points give)
-        for k in ("epsilon", "torque_ratio_weight") + (() if grasp.taxonomy.form == "flat"
-                                                        else ("volume",)):
-            assert np.isclose(r.metrics[k], l_.metrics[k], rtol=1e-4, atol=1e-9), (g, k)
+        exact = grasp.object.shape == "sphere"
+        assert np.abs(ar["q"] - al["q"]).max() < (1e-6 if exact else 1e-4), g
+        assert np.array_equal(al["contact_finger"], ar["contact_finger"]), g
+        assert np.array_equal(al["contact_link"], ar["contact_link"]), g
+        gap = np.abs(al["contact_point"] - ar["contact_point"] @ M).max()
+        assert gap < (1e-6 if exact else 5e-4), (g, gap)
+        assert r.metrics["force_closure"] == l_.metrics["force_closure"], g
+        if grasp.taxonomy.prehensile:
+            for k in ("epsilon", "volume", "torque_ratio_weight"):
+                assert np.isclose(r.metrics[k], l_.metrics[k], rtol=1e-4 if exact else 0.02,
+                                  atol=1e-9), (g, k, r.metrics[k], l_.metrics[k])

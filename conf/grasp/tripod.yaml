@@ -3,7 +3,7 @@
 name: tripod
 taxonomy: {kind: precision, prehensile: true, form: circular, number: 14}
 object: {name: ball_30mm, shape: sphere, radius: 0.015, mass: 0.03}
-pose: {pos: [-0.02, 0.08, -0.05]}
+pose: {pos: [-0.025, 0.105, -0.065]}
 fingers: [thumb, index, middle]
 closing:
   # the thumb's abduction turns it towards the fingers while it flexes

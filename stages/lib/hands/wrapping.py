@@ -10,6 +10,11 @@ push it in), and the joints after it close on, so that the finger wraps link by 
 coupled coordinate (the human DIP-PIP coupling, the DLR Hand II's medial and distal joints)
 moves every joint it drives, and stops when any of them is stopped. A coordinate at its limit
 stops there. Distances are coal's (:mod:`stages.lib.hands.collision`).
+
+A link lying along a flat face touches it along a line, and a distance query's witness point
+is then any point of that line; such a link's contacts are the ends of its segment that touch
+(each end's sphere of the link's radius against the object), which are defined, and the
+witness point only where neither end touches (a link on a curved surface).
 """
 from __future__ import annotations
 
@@ -18,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from stages.lib.hands.collision import Contact, hand_bodies, query, transform
+from stages.lib.hands.collision import Contact, hand_bodies, query, sphere, transform
 from stages.lib.hands.morphology import Hand
 
 #: a body this close to the object (m) touches it
@@ -118,6 +123,26 @@ def wrap(hand: Hand, q_start: np.ndarray, closing: np.ndarray, geom: Any, R: np.
                                 or q[k] >= hand.q_max[k] and rate[k] > 0):
                 stop[k] = "limit"
     stop = [s or "open" for s in stop]
-    touches = [Touch(b.finger, b.link, b.name, c)
-               for b, c in body_contacts(hand, q, geom, R, p) if c.penetration > -touch]
-    return Wrap(q, np.asarray(path), stop, touches)
+    return Wrap(q, np.asarray(path), stop, surface_contacts(hand, q, geom, R, p, touch))
+
+
+def surface_contacts(hand: Hand, q: np.ndarray, geom: Any, R: np.ndarray, p: np.ndarray,
+                     touch: float = TOUCH) -> list[Touch]:
+    """The hand's contacts with the object at ``q``: each touching tip's, and each touching
+    link's segment ends (its witness point where no end touches)."""
+    T = transform(R, p)
+    out = []
+    for b, c in body_contacts(hand, q, geom, R, p):
+        if c.penetration <= -touch:
+            continue
+        if b.link >= hand.fingers[b.finger].joints:  # a fingertip's sphere
+            out.append(Touch(b.finger, b.link, b.name, c))
+            continue
+        f = hand.fingers[b.finger]
+        axis, half = b.R[:, 2], 0.5 * float(f.lengths[b.link])
+        ends = [query(sphere(f.link_radius), transform(np.eye(3), b.p + s * half * axis),
+                      geom, T) for s in (-1.0, 1.0)]
+        ends = [e for e in ends if e.penetration > -touch]
+        out += [Touch(b.finger, b.link, b.name, e) for e in ends] or [
+            Touch(b.finger, b.link, b.name, c)]
+    return out
