@@ -263,3 +263,23 @@ def test_the_left_hands_grasp_is_the_right_hands_mirrored(grasp_runs):
             for k in ("epsilon", "volume", "torque_ratio_weight"):
                 assert np.isclose(r.metrics[k], l_.metrics[k], rtol=1e-4 if exact else 0.02,
                                   atol=1e-9), (g, k, r.metrics[k], l_.metrics[k])
+
+
+def test_manipulability_is_yoshikawas_measure():
+    rng = np.random.default_rng(8)
+    from stages.lib.grasp_analysis.hand_grasp import manipulability
+
+    J = rng.normal(size=(3, 5))
+    m, axes = manipulability(J)
+    assert np.isclose(m, np.sqrt(np.linalg.det(J @ J.T)))
+    assert np.allclose(np.sort(axes ** 2), np.sort(np.linalg.eigvalsh(J @ J.T)))
+    assert manipulability(J[:, :2])[0] == 0.0  # two coordinates cannot span three directions
+
+
+def test_each_grasp_reports_its_fingers_dexterity(grasp_runs):
+    for g in GRASPS:
+        st = grasp_runs["right", g].stages["grasp"]
+        d = json.loads((st.path / "dexterity.json").read_text())["fingers"]
+        grasp = OmegaConf.load(CONF_DIR / "grasp" / f"{g}.yaml")
+        assert sorted(d) == sorted(grasp.fingers)
+        assert st.metrics["manipulability_min"] == min(v["manipulability"] for v in d.values())

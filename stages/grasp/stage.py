@@ -12,7 +12,8 @@ and volume (pyramid and exact cones), force closure, the joint torques that hold
 weight and a disturbance along each palm-frame direction, and each contact's pad pressure.
 
 Out: ``artifact.npz`` (the closing path, the closed posture, the contacts with their forces
-and pressures), ``contacts.json``, ``grasp.png`` (the closed hand with its contacts coloured
+and pressures), ``contacts.json``, ``dexterity.json`` (each finger's fingertip
+manipulability at the closed posture: Yoshikawa's measure and its velocity ellipsoid), ``grasp.png`` (the closed hand with its contacts coloured
 by pressure) and ``hand.urdf``/``hand.xml``/``morphology.json``.
 """
 from __future__ import annotations
@@ -26,7 +27,7 @@ from pipeline.errors import StageFailed
 from pipeline.schema import ObjectConfig
 from stages.lib.geometry import so3
 from stages.lib.grasp_analysis.hand_grasp import (DIRECTIONS, contact_jacobian, hertz, hold,
-                                                  quality)
+                                                  manipulability, quality)
 from stages.lib.hands.collision import object_geometry
 from stages.lib.hands.export import write as write_hand
 from stages.lib.hands.reference import load
@@ -97,6 +98,15 @@ def run(ctx: Any) -> dict[str, Any]:
     a, p_mean, p_peak = hertz(fn, radius, float(params["pad_modulus"]),
                               float(params["pad_poisson"]))
     taking = [hand.fingers.index(f) for f in hand.fingers if f.name in grasp["fingers"]]
+    # dexterity at the closed posture: each taking-part finger's tip manipulability
+    from stages.lib.hands.kinematics import finger_fk
+
+    dexterity = {}
+    for j in taking:
+        st = finger_fk(hand.fingers[j], w.q[None, hand.q_slices()[j]])
+        m, axes = manipulability(contact_jacobian(hand, w.q, j, hand.fingers[j].joints,
+                                                  st.tip[0])[:, hand.q_slices()[j]])
+        dexterity[names[j]] = {"manipulability": m, "velocity_axes": axes.tolist()}
     touching = {t.finger for t in touches}
     untouched = [names[j] for j in taking
                  if j not in touching and not all(
@@ -113,6 +123,9 @@ def run(ctx: Any) -> dict[str, Any]:
              "normal_force": float(fn[i]), "pad_radius": float(a[i]),
              "pressure_mean": float(p_mean[i]), "pressure_peak": float(p_peak[i])}
             for i, t in enumerate(touches)]
+    ctx.write_json("dexterity.json", {
+        "units": "m^3/s^3 per (rad/s)^3; semi-axes m/s per rad/s",
+        "fingers": dexterity})
     ctx.write_json("contacts.json", {"units": "m, N, Pa (palm frame)", "contacts": rows,
                                      "stop": dict(zip(coordinate_names(hand), w.stop))})
     ctx.save_arrays(path=w.path, q_start=q0, q=w.q, closing=rate,
@@ -136,6 +149,8 @@ def run(ctx: Any) -> dict[str, Any]:
         "force_closure": Q.force_closure, "prehensile": prehensile,
         "torque_ratio_weight": held.torque_ratio, "torque_ratio_disturbed": worst,
         "pressure_peak_max": float(p_peak.max(initial=0.0)),
+        "manipulability_min": min((d["manipulability"] for d in dexterity.values()),
+                                  default=0.0),
         "fingers_short": len(untouched), "bystanders": len(bystanders)}
     why = []
     if untouched:

@@ -117,3 +117,14 @@ def hertz(force: np.ndarray, radius: np.ndarray, modulus: float, poisson: float
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = np.where(a > 0, Fn / (np.pi * a ** 2), 0.0)
     return a, mean, 1.5 * mean
+
+
+def manipulability(J: np.ndarray) -> tuple[float, np.ndarray]:
+    """Yoshikawa's measure sqrt(det(J J^T)) of a fingertip's (3, dof) Jacobian, and the
+    semi-axes of its velocity ellipsoid (the singular values of J, rad/s -> m/s; those of
+    the force ellipsoid are their inverses); 0 where the finger cannot move its tip in some
+    direction (fewer than three coordinates, or a singular posture)."""
+    sv = np.linalg.svd(np.asarray(J, float), compute_uv=False)
+    axes = np.zeros(3)
+    axes[:len(sv)] = sv[:3]
+    return float(np.prod(axes)), axes
