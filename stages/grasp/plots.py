@@ -27,7 +27,7 @@ def closed_grasp(out: Path, hand: Any, q: np.ndarray, shape: Any, pos: np.ndarra
     verts, _ = surface_mesh(shape, 14)
     frame_axes(ax, np.vstack([pos + verts @ R.T, hand_fk(hand, q[None]).reshape(-1, 3),
                               np.zeros((1, 3))]))
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(-0.12, 1.0))
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, 1.0))
     ax.set_title(f"{title}: closed by wrapping (palm frame)", fontsize=10)
     fig.subplots_adjust(left=0.0, right=0.95, bottom=0.04, top=0.93)
     fig.savefig(out, dpi=110)
