@@ -26,10 +26,11 @@ from omegaconf import OmegaConf
 from pipeline.errors import StageFailed
 from pipeline.schema import ObjectConfig
 from stages.lib.geometry import so3
-from stages.lib.grasp_analysis.hand_grasp import (DIRECTIONS, contact_jacobian, hertz, hold,
+from stages.lib.grasp_analysis.hand_grasp import (DIRECTIONS, Holder, contact_jacobian, hertz,
                                                   manipulability, quality)
 from stages.lib.hands.collision import object_geometry
 from stages.lib.hands.export import write as write_hand
+from stages.lib.hands.mirror import SIDE_NORMAL, reflection
 from stages.lib.hands.reference import load
 from stages.lib.hands.wrapping import wrap
 from stages.lib.tasks.model import GRAVITY, ObjectModel, start_quat
@@ -65,13 +66,12 @@ def run(ctx: Any) -> dict[str, Any]:
     geom = object_geometry(obj.shape)
     pose = grasp["pose"]
     p = np.asarray(pose["pos"], dtype=float)
+    R = so3.to_matrix(start_quat(pose))
     if ctx.cfg.hand.get("side") == "left":
         # a grasp is written for the right hand: the left one's object is its mirror image
-        p = p * np.array([-1.0, 1.0, 1.0])
-        R = np.diag([-1.0, 1.0, 1.0]) @ so3.to_matrix(start_quat(pose)) @ np.diag(
-            [-1.0, 1.0, 1.0])
-    else:
-        R = so3.to_matrix(start_quat(pose))
+        # (the objects are primitives, symmetric about their own axes)
+        M = reflection(SIDE_NORMAL)
+        p, R = M @ p, M @ R @ M
     q0, rate = postures(hand, grasp, params)
     try:
         w = wrap(hand, q0, rate, geom, R, p, step=np.radians(params["step_deg"]),
@@ -87,11 +87,11 @@ def run(ctx: Any) -> dict[str, Any]:
     Q = quality(points, normals, mu, p, length)
     jac = [contact_jacobian(hand, w.q, t.finger, t.link, t.contact.point1) for t in touches]
     weight = obj.mass * GRAVITY * np.asarray(grasp.get("gravity", [0.0, 0.0, -1.0]), float)
-    held = hold(points, normals, mu, p, jac, hand.tau_max, np.r_[weight, 0.0, 0.0, 0.0])
+    holder = Holder(points, normals, mu, p, jac, hand.tau_max)
+    held = holder(np.r_[weight, 0.0, 0.0, 0.0])
     push = float(params["disturbance"])
-    worst = max((hold(points, normals, mu, p, jac, hand.tau_max,
-                      np.r_[weight + push * d, 0.0, 0.0, 0.0]).torque_ratio
-                 for d in DIRECTIONS), default=np.inf)
+    worst = max(holder(np.r_[weight + push * d, 0.0, 0.0, 0.0]).torque_ratio
+                for d in DIRECTIONS)
     fn = np.einsum("ij,ij->i", held.forces, normals) if len(touches) else np.zeros(0)
     radius = np.array([hand.fingers[t.finger].tip_radius if t.link >= hand.fingers[
         t.finger].joints else hand.fingers[t.finger].link_radius for t in touches])

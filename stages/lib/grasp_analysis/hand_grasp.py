@@ -71,40 +71,56 @@ class Holding:
     torques: np.ndarray  # (nq,)
 
 
+class Holder:
+    """The holding programme of one grasp, built once: each call balances another external
+    wrench (force, torque about ``centre``) with the contact forces of the smallest largest
+    torque ratio. The wrench is the programme's one parameter, so the disturbances re-solve
+    without building the programme again."""
+
+    def __init__(self, points: np.ndarray, normals: np.ndarray, mu: np.ndarray,
+                 centre: np.ndarray, jacobians: Sequence[np.ndarray], tau_max: np.ndarray
+                 ) -> None:
+        import cvxpy as cp
+
+        self.N, self.tau_max = len(points), np.asarray(tau_max, float)
+        if self.N == 0:
+            return
+        # the forces contact by contact (3N); G maps them to the wrench, J^T to the torques
+        G = wrench_maps(points, centre, 1.0).transpose(1, 0, 2).reshape(6, 3 * self.N)
+        self.JT = np.vstack([np.asarray(J, float) for J in jacobians]).T  # (nq, 3N)
+        self.F, t = cp.Variable(3 * self.N), cp.Variable()
+        self.wrench = cp.Parameter(6)
+        cons = [G @ self.F + self.wrench == 0,
+                cp.abs(cp.multiply(self.JT @ self.F, 1.0 / self.tau_max)) <= t]
+        for i, n in enumerate(np.asarray(normals, float)):
+            f = self.F[3 * i:3 * i + 3]
+            cons.append(cp.norm((np.eye(3) - np.outer(n, n)) @ f) <= float(mu[i]) * (n @ f))
+        self.problem = cp.Problem(cp.Minimize(t), cons)
+
+    def __call__(self, wrench: np.ndarray) -> Holding:
+        import cvxpy as cp
+
+        nq = len(self.tau_max)
+        failed = Holding(np.inf, np.zeros((self.N, 3)), np.zeros(nq))
+        if self.N == 0:
+            return failed
+        self.wrench.value = np.asarray(wrench, float)
+        try:
+            self.problem.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError:
+            return failed
+        if self.problem.status not in ("optimal", "optimal_inaccurate") or self.F.value is None:
+            return failed
+        torques = self.JT @ self.F.value
+        return Holding(float(np.max(np.abs(torques) / self.tau_max)),
+                       np.asarray(self.F.value).reshape(self.N, 3), torques)
+
+
 def hold(points: np.ndarray, normals: np.ndarray, mu: np.ndarray, centre: np.ndarray,
          jacobians: Sequence[np.ndarray], tau_max: np.ndarray, wrench: np.ndarray) -> Holding:
     """The contact forces that balance ``wrench`` (force, torque about ``centre``) with the
     smallest largest torque ratio."""
-    import cvxpy as cp
-
-    N = len(points)
-    nq = len(tau_max)
-    if N == 0:
-        return Holding(np.inf, np.zeros((0, 3)), np.zeros(nq))
-    F = cp.Variable((N, 3))
-    t = cp.Variable()
-    r = np.asarray(points, float) - centre
-    force = cp.sum(F, axis=0)
-    torque = sum(cp.hstack([r[i, 1] * F[i, 2] - r[i, 2] * F[i, 1],
-                            r[i, 2] * F[i, 0] - r[i, 0] * F[i, 2],
-                            r[i, 0] * F[i, 1] - r[i, 1] * F[i, 0]]) for i in range(N))
-    tau = sum(np.asarray(jacobians[i]).T @ F[i] for i in range(N))
-    cons = [force + wrench[:3] == 0, torque + wrench[3:] == 0,
-            cp.abs(cp.multiply(tau, 1.0 / np.asarray(tau_max, float))) <= t]
-    for i in range(N):
-        n = np.asarray(normals[i], float)
-        fn = F[i] @ n
-        cons += [cp.norm(F[i] - fn * n) <= float(mu[i]) * fn]
-    prob = cp.Problem(cp.Minimize(t), cons)
-    try:
-        prob.solve(solver=cp.CLARABEL)
-    except cp.error.SolverError:
-        return Holding(np.inf, np.zeros((N, 3)), np.zeros(nq))
-    if prob.status not in ("optimal", "optimal_inaccurate") or F.value is None:
-        return Holding(np.inf, np.zeros((N, 3)), np.zeros(nq))
-    forces = np.asarray(F.value)
-    torques = sum(np.asarray(jacobians[i]).T @ forces[i] for i in range(N))
-    return Holding(float(np.max(np.abs(torques) / tau_max)), forces, np.asarray(torques))
+    return Holder(points, normals, mu, centre, jacobians, tau_max)(wrench)
 
 
 def hertz(force: np.ndarray, radius: np.ndarray, modulus: float, poisson: float

@@ -22,6 +22,8 @@ import numpy as np
 from stages.lib.geometry import so3
 from stages.lib.hands.morphology import Finger, Hand
 
+#: the human hand's sides mirror through the palm's yz plane (its digits spread along x)
+SIDE_NORMAL = (1.0, 0.0, 0.0)
 #: the reflection in a link's own frame that keeps its x axis
 LOCAL = np.diag([1.0, 1.0, -1.0])
 
@@ -39,7 +41,7 @@ def mirror_finger(f: Finger, M: np.ndarray) -> Finger:
                    axes=-(f.axes @ LOCAL))
 
 
-def mirror_hand(hand: Hand, normal: np.ndarray = (1.0, 0.0, 0.0),
+def mirror_hand(hand: Hand, normal: np.ndarray = SIDE_NORMAL,
                 name: str | None = None) -> Hand:
     """The hand reflected through the palm-frame plane with this normal."""
     M = reflection(np.asarray(normal, dtype=float))

@@ -7,7 +7,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from stages.lib.geometry import so3
-from stages.lib.hands.mirror import mirror_hand
+from stages.lib.hands.mirror import SIDE_NORMAL, mirror_hand
 from stages.lib.hands.morphology import A_MAX, V_MAX, Finger, Hand
 
 
@@ -56,7 +56,7 @@ def human_hand(cfg: Mapping[str, Any]) -> Hand:
     if cfg.get("side", "right") == "left":
         # the digits spread across the breadth, along the palm's x axis: the left hand is
         # the right's reflection through the palm's yz plane
-        return mirror_hand(hand, (1.0, 0.0, 0.0), f"{hand.name}_left")
+        return mirror_hand(hand, SIDE_NORMAL, f"{hand.name}_left")
     return hand
 
 
