@@ -54,3 +54,20 @@ def test_term_jacobian_matches_finite_differences(shape, name):
         assert r.size > 0 and J.shape == (r.size, n)
         err = check_jacobian(fun, x, h=1e-7, scale=np.ones_like(x))
         assert err <= 1e-5, f"{name} on {shape.kind}, seed {seed}: relative error {err:.2e}"
+
+
+def test_keep_contact_asks_every_hand_contact_to_hold():
+    """keepContact is 1 - c on the hand's contacts at every frame and leaves the table's
+    contacts free: zero for a plan that keeps every finger on."""
+    model, x = random_model(Sphere(0.04), 0)
+    L = model.layout
+    v = L.split(x)
+    term = TERMS["keepContact"]()
+    r = term.evaluate(FloatingState(model, x), False).r
+    hand = ~model.is_env
+    assert np.allclose(r, (1.0 - v["c"][:, hand]).ravel())
+    c = v["c"].copy()
+    c[:, hand] = 1.0
+    c[:, ~hand] = 0.0
+    x1 = L.join(v["p"], v["delta"], v["f"], v["r"], c)
+    assert np.allclose(term.evaluate(FloatingState(model, x1), False).r, 0.0)

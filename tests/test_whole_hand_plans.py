@@ -133,7 +133,21 @@ def _check_designed(outputs: Path, task: str) -> tuple[str, str, list[float]]:
     e = assert_executable(Path(rec.path), a, meta, cfg)
     grip_from_arrays(a, meta, metrics, float(cfg.stage.whole_hand.friction_margin),
                      float(cfg.stage.whole_hand.normal_min), hnd.tau_max)
+    held_throughout(a)
     return "valid", "", list(e["sliding_per_contact"])
+
+
+def held_throughout(a: dict) -> None:
+    """From the arrays: once a finger touches the object, it stays on it until the last frame
+    the hand holds it (no finger lets the object coast, the table's contacts aside)."""
+    hand = ~a["contact_is_environment"].astype(bool)
+    act = a["contact_c"][:, hand] > 0.5
+    held = np.flatnonzero(act.any(axis=1))
+    for j in range(act.shape[1]):
+        on = np.flatnonzero(act[:, j])
+        if len(on):
+            span = act[on[0]:held[-1] + 1, j]
+            assert span.all(), (j, np.flatnonzero(~span) + on[0])
 
 
 def grip_from_arrays(a: dict, meta: dict, metrics: dict, margin: float, normal_min: float,

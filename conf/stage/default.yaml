@@ -20,6 +20,10 @@ floating:
     # that sticks or slides with kinetic friction opposing the slide
     contactVelocity: 1.0
     tableCoulomb: 1.0e+1
+    # every finger stays on the object it holds (1 - c per hand contact and frame): a plan
+    # without gravity otherwise lets fingers go wherever the object can coast, on a pinch
+    # of a hundredth of a newton or one finger alone, which no disturbance leaves on plan
+    keepContact: 1.0
   # continuation: task terms first, physics (linMomentum, angMomentum, frictionCone) raised
   schedule:
     - {physics: 0.01, iterations: 30, noise: 0.0}

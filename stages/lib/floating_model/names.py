@@ -5,7 +5,8 @@ hold them equal to the registry of term classes, :data:`stages.lib.floating_mode
 #: every floating-contact term, in the order the costs add them
 TERMS = ("task", "ceTracking", "linMomentum", "angMomentum", "forceReg", "frictionCone",
          "ci_object", "ci_environment", "floatingContactAccel", "accelerationRegularization",
-         "angularAccelerationRegularization", "contactVelocity", "tableCoulomb")
+         "angularAccelerationRegularization", "contactVelocity", "tableCoulomb",
+         "keepContact")
 
 #: the physics terms, whose weight the floating stage's continuation schedule raises
 PHYSICS = ("linMomentum", "angMomentum", "frictionCone")

@@ -137,6 +137,24 @@ class ForceReg:
         return tb.residual(res)
 
 
+class KeepContact:
+    """A held object stays held: 1 - c_i for every hand contact at every frame. Without it
+    a plan without gravity lets fingers go wherever the object can coast on momentum (a
+    pinch of a hundredth of a newton, or one finger alone), a plan no hand can perform
+    against the smallest disturbance; the table's contacts are left free."""
+
+    name = "keepContact"
+
+    def evaluate(self, s: FloatingState, jac: bool) -> Residual:
+        m = s.model
+        t, j = _grid(m.T, m.N, ~m.is_env)
+        res = 1.0 - s.c[t, j]
+        tb = TripletBuilder()
+        if jac and len(t):
+            tb.add(np.arange(len(t)), m.layout.C(t, j), -np.ones(len(t)))
+        return tb.residual(res)
+
+
 def contact_normals(s: FloatingState) -> tuple[np.ndarray, np.ndarray]:
     """World normals (T, N, 3) of each contact's cone: the object's outward normal at r for
     hand contacts (pointing out of the object; the force on the object pushes inwards, so the
@@ -364,4 +382,4 @@ TERMS = {cls.name: cls for cls in (Task, CeTracking, LinMomentum, AngMomentum, F
                                     FrictionCone, CiObject, CiEnvironment, FloatingContactAccel,
                                     AccelerationRegularization,
                                     AngularAccelerationRegularization, ContactVelocity,
-                                    TableCoulomb)}
+                                    TableCoulomb, KeepContact)}
