@@ -106,10 +106,12 @@ def test_a_user_task_at_the_defaults_is_recovered(tmp_path, user_conf):
 @pytest.mark.slow
 def test_when_every_recovery_falls_short_the_stage_fails_naming_them(tmp_path, user_conf):
     _, rec = floating(tmp_path, f"hydra.searchpath=[file://{user_conf}]", "task=roll_over",
-                      "stage.floating.recoveries=[{name:another_seed,seed_offset:1}]")
+                      "stage.floating.recoveries=[{name:same_again}]")
+    # the one recovery repeats the first attempt (same schedule, weights and seed), so it
+    # falls short the same way
     assert rec.state == "failed"
     assert "contact speed" in rec.reason
-    assert rec.reason.endswith("(recoveries tried, each short too: another_seed)")
+    assert rec.reason.endswith("(recoveries tried, each short too: same_again)")
 
 
 @pytest.mark.slow

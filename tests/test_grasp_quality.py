@@ -349,9 +349,10 @@ def test_stage_on_a_floating_plan_alone(catalogue_outputs):
 
 
 def test_table_forces_stay_in_the_tables_cone(catalogue_outputs):
-    """pickup_rotate lifts a box off the table: its table contacts' optimal forces lie in the
-    cone about the table's +z with the table's mu, not about the box's corner normals."""
-    res = _run(catalogue_outputs, "task=pickup_rotate", "pipeline=floating_grasp")
+    """box_push slides a box over the table, on it throughout: its table contacts' optimal
+    forces lie in the cone about the table's +z with the table's mu, not about the box's
+    corner normals."""
+    res = _run(catalogue_outputs, "task=box_push", "pipeline=floating_grasp")
     rec = res.records["grasp_quality"]
     assert rec.state in ("computed", "cached"), rec.reason
     _, g, _ = _load(rec)

@@ -164,7 +164,8 @@ def test_a_long_step_raises_the_damping_before_it_is_shortened(monkeypatch):
     model = build_model(task, ObjectModel.from_config(cfg["object"]), goals, params)
     x0 = initial_guess(model, goals, np.asarray(task["contacts"], float).reshape(-1, 3),
                        np.zeros((0, 3)), params["squeeze"])
-    cost = make_cost(model, params["weights"], 1.0)
+    # egg_rotate's problem without keepContact, whose long first steps the rule was made for
+    cost = make_cost(model, {**params["weights"], "keepContact": 0.0}, 1.0)
     lo, hi = bounds(model)
 
     def solve():

@@ -147,6 +147,8 @@ whole_hand:
     angularAccelerationRegularization: 1.0e-3
     contactVelocity: 0.0
     tableCoulomb: 0.0
+    # the floating plan it starts from holds every finger on already
+    keepContact: 0.0
     ci_finger: 1.0e+6
     fingertipSurface: 1.0e+6
     fingerFrictionCone: 1.0e-2
